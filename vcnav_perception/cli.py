@@ -214,6 +214,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .files import check_output_dir
     from .registry import planners as registered
     from .report import format_table
+    from .resources import resolve_all
     from .scenario import load_scenario
 
     planners = [p for p in args.planners.split(",") if p]
@@ -221,7 +222,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         raise InputError("needs at least one planner", field="--planners")
     for name in planners:
         registered.lookup(name, field="--planners")
-    scenarios = [_apply_overrides(load_scenario(s), args) for s in args.scenarios]
+    paths = [p for spec in args.scenarios for p in resolve_all("scenario", spec)]
+    scenarios = [_apply_overrides(load_scenario(p), args) for p in paths]
     check_unique_names(scenarios)
     out = check_output_dir(args.out, field="--out")
     summaries = run_comparison(
@@ -505,7 +507,11 @@ def _build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("compare", help="planners side by side on scenarios: table and figures")
-    p.add_argument("scenarios", nargs="+", help="scenario files or built-in names")
+    p.add_argument(
+        "scenarios",
+        nargs="+",
+        help="scenario files, built-in names or quoted glob patterns ('crossing/*')",
+    )
     p.add_argument(
         "--planners",
         default=",".join(PAPER_PLANNERS),

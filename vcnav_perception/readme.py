@@ -138,6 +138,130 @@ def paper_table(jobs: Sequence[tuple[str, list[dict[str, Any]]]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _crossing(work: Path) -> str:
+    import contextlib
+    import io
+
+    from .pipelines import run_pipeline
+    from .resources import resolve
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        jobs = run_pipeline(resolve("pipeline", "crossing"), out=work / "crossing")
+    return crossing_table(jobs)
+
+
+#: Name prefix of the generated crossing family (``data/scenarios/crossing/make_crossing.py``).
+CROSSING_PREFIX = "crossing-"
+
+
+def _share(runs: Sequence[dict[str, Any]]) -> str:
+    ok = sum(bool(r["reached"] and not r["collided"]) for r in runs)
+    return f"{ok}/{len(runs)}"
+
+
+def _clearances(runs: Sequence[dict[str, Any]]) -> str:
+    values = [r["min_clearance_m"] for r in runs if r["min_clearance_m"] is not None]
+    if not values:
+        return "-"
+    import statistics
+
+    worst, middle = min(values), statistics.median(values)
+    return f"{worst:.3f} / {middle:.3f}".replace("-", "−")
+
+
+def _times(runs: Sequence[dict[str, Any]]) -> str:
+    import statistics
+
+    values = [r["time_to_goal_s"] for r in runs if r["time_to_goal_s"] is not None]
+    return f"{statistics.median(values):.1f}" if values else "-"
+
+
+def _versus(runs: Sequence[dict[str, Any]], base: dict[str, dict[str, Any]]) -> str:
+    """Median and largest relative time to goal against ``base`` (by scenario), where both
+    reached the goal."""
+    import statistics
+
+    ratios = [
+        r["time_to_goal_s"] / base[r["scenario"]]["time_to_goal_s"] - 1.0
+        for r in runs
+        if r["time_to_goal_s"] is not None
+        and r["scenario"] in base
+        and base[r["scenario"]]["time_to_goal_s"] is not None
+    ]
+    if not ratios:
+        return "-"
+    return f"{100 * statistics.median(ratios):+.1f} % / {100 * max(ratios):+.1f} % ({len(ratios)})"
+
+
+def crossing_table(jobs: Sequence[tuple[str, list[dict[str, Any]]]]) -> str:
+    """The crossing pipeline's one table: per planner, perception and prediction, on the
+    crossing family and on the built-in scenarios, reached without collision out of N, the
+    minimum clearance (worst and median over the runs), the median time to goal and the time
+    to goal against ``prediction: none`` of the same planner (median and largest change,
+    over the scenarios where both reached the goal, their count in brackets); then each
+    built-in scenario's outcome and minimum clearance. Built-in scenarios that break an
+    assumption of the paper (:meth:`Scenario.assumption_violations`) are marked."""
+    from .resources import builtin_names, resolve
+    from .scenario import load_scenario
+
+    letters = {"reached": "R", "collided": "C", "trapped": "T", "timeout": "X"}
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    builtins: list[str] = []
+    for _, summaries in jobs:
+        for s in summaries:
+            key = (s["planner"], s["perception"], s.get("prediction", "none"))
+            groups.setdefault(key, []).append(s)
+            if not s["scenario"].startswith(CROSSING_PREFIX) and s["scenario"] not in builtins:
+                builtins.append(s["scenario"])
+    shipped = (load_scenario(resolve("scenario", n)) for n in builtin_names("scenario"))
+    violations = {sc.name: sc.assumption_violations() for sc in shipped}
+    broken = {name: violations.get(name, []) for name in builtins}
+    head = [
+        "planner", "perception", "prediction",
+        "crossing: reached w/o collision", "crossing: min clearance worst / median [m]",
+        "crossing: time to goal median [s]", "crossing: time vs none median / max (n)",
+        "built-in: reached w/o collision", "built-in: min clearance worst / median [m]",
+        "built-in: time vs none median / max (n)",
+        *(f"{n}{' †' if broken[n] else ''}" for n in builtins),
+    ]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for (planner, perception, prediction), runs in groups.items():
+        family = [r for r in runs if r["scenario"].startswith(CROSSING_PREFIX)]
+        others = {r["scenario"]: r for r in runs if not r["scenario"].startswith(CROSSING_PREFIX)}
+        base = {r["scenario"]: r for r in groups.get((planner, perception, "none"), [])}
+        if prediction == "none":
+            base = {}
+        row = [
+            planner, perception, prediction,
+            _share(family), _clearances(family), _times(family), _versus(family, base),
+            _share(list(others.values())), _clearances(list(others.values())),
+            _versus(list(others.values()), base),
+        ]  # fmt: skip
+        for name in builtins:
+            run = others.get(name)
+            if run is None:
+                row.append("-")
+                continue
+            c = run["min_clearance_m"]
+            value = "-" if c is None else f"{c:.3f}".replace("-", "−")
+            row.append(f"{letters[run['outcome']]} {value}")
+        lines.append("| " + " | ".join(row) + " |")
+    notes = [f"{n}: {'; '.join(v)}" for n, v in broken.items() if v]
+    if notes:
+        lines += ["", "† breaks an assumption of the paper: " + " — ".join(notes) + "."]
+    never = sorted(
+        {r["scenario"] for runs in groups.values() for r in runs}
+        - {
+            r["scenario"]
+            for runs in groups.values()
+            for r in runs
+            if r["reached"] and not r["collided"]
+        }
+    )
+    lines += ["", "Reached without collision by no planner: " + (", ".join(never) or "none") + "."]
+    return "\n".join(lines) + "\n"
+
+
 def _bench(work: Path) -> str:
     from .bench import format_bench, run_step_bench
 
@@ -151,6 +275,7 @@ BLOCKS: dict[str, Block] = {
     for b in (
         Block("demo", "vcnav demo", _demo),
         Block("paper", "vcnav run paper_figures", _paper),
+        Block("crossing", "vcnav run crossing", _crossing),
         Block("bench-step", "vcnav bench step", _bench, compared=False),
     )
 }

@@ -470,8 +470,9 @@ def _parse_tracking(f: Fields) -> TrackingConfig:
         elif isinstance(value, int):
             values[name] = f.number(name, value, integer=True, minimum=1)
         else:
-            values[name] = f.number(name, value, minimum=0.0)
-    tracker = f.convert("tracker", lambda: TrackerConfig(**values))
+            values[name] = f.number(name, value if np.isfinite(value) else None, minimum=0.0)
+    given = {k: v for k, v in values.items() if v is not None or k == "max_speed"}
+    tracker = f.convert("tracker", lambda: TrackerConfig(**given))
     d = TrackingConfig
     out = TrackingConfig(
         n_sigma=f.number("n_sigma", d.n_sigma, minimum=0.0),

@@ -179,6 +179,7 @@ class TrackerConfig:
     confirm_hits: int = 3
     miss_time: float = 0.5
     persist_time: float = 5.0
+    max_coast_std: float = np.inf
     extent_margin: float = 0.05
     truncated_std: float = 1.0
     known_velocity_std: float = 0.25
@@ -804,11 +805,11 @@ class Tracker:
         st = self._state
         cfg = self.config
         unseen = t - st.last_seen
+        coasting = (unseen <= cfg.persist_time) & (np.sqrt(st.cov[:, 0, 0]) <= cfg.max_coast_std)
         if depth is None:  # no image: nothing was missed, only time passed
-            return seen | (st.confirmed & (unseen <= cfg.persist_time))
+            return seen | (st.confirmed & coasting)
         missed = _seen_through(st.pos, st.extent, camera, pose, depth, cfg)
-        limit = np.where(missed, cfg.miss_time, cfg.persist_time)
-        return seen | (st.confirmed & (unseen <= limit))
+        return seen | (st.confirmed & np.where(missed, unseen <= cfg.miss_time, coasting))
 
     def _snapshot(self, t: float, seen: BoolArray) -> Tracks:
         st = self._state
