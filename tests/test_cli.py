@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shlex
 import shutil
 import subprocess
 import sys
@@ -580,6 +581,10 @@ def test_help_lists_built_ins_and_an_example_per_subcommand(capsys):
             main([*command.split(), "--help"])
         text = capsys.readouterr().out
         assert f"example:\n  {EXAMPLES[command]}" in text, command
+        words = shlex.split(EXAMPLES[command])
+        assert words[0] == "vcnav" and " ".join(words[1:]).startswith(command)
+        args = _build_parser().parse_args(words[1:])  # every example is a valid command line
+        assert args.func is not None
 
 
 def test_every_option_has_help_and_every_list_names_its_values():
