@@ -29,7 +29,9 @@ from .config import Param
 from .depth_io import read_depth, write_depth_png
 from .errors import InputError
 from .frames import DepthFrame
+from .generate import GeneratorConfig, Knobs, generate_scenario
 from .kinematics import Command, VehicleLimits, VehicleState
+from .montecarlo import run_montecarlo
 from .obstacles import Obstacle, ObstacleSet
 from .perception.arcs import blocked_by_points
 from .perception.base import Perception
@@ -52,7 +54,9 @@ __all__ = [
     "DepthPerception",
     "DepthRenderer",
     "DirectionChoice",
+    "GeneratorConfig",
     "InputError",
+    "Knobs",
     "Observation",
     "Obstacle",
     "ObstacleSet",
@@ -73,12 +77,14 @@ __all__ = [
     "camera_pose",
     "cone_frame",
     "free_intervals",
+    "generate_scenario",
     "iter_sequence",
     "load_scenario",
     "open_sequence",
     "read_depth",
     "registry",
     "render_depth",
+    "run_montecarlo",
     "scan_depth",
     "select_direction",
     "simulate",

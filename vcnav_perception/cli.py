@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import re
 import sys
 import time
 from collections.abc import Sequence
@@ -99,9 +100,204 @@ def _apply_overrides(scenario: Any, args: argparse.Namespace) -> Any:
         raise InputError(exc.reason, field=flag) from exc
 
 
-def _progress(args: argparse.Namespace) -> bool:
-    """Progress bars unless ``-q``, and only on a terminal (not into redirected logs)."""
-    return not args.quiet and sys.stderr.isatty()
+def _progress(args: argparse.Namespace) -> str | None:
+    """Progress unless ``-q``: a bar on a terminal, else a line every few seconds
+    (:func:`~vcnav_perception.progress.progress_mode`)."""
+    from .progress import progress_mode
+
+    return progress_mode(args.quiet)
+
+
+# ------------------------------------------------------------------------------ camera
+def _add_camera_options(p: argparse.ArgumentParser) -> None:
+    """``--camera-mount``, ``--noise-std``, ``--sensor``, ``--preprocess``: the scenario's
+    depth camera, overridden."""
+    from .camera import CAMERA_MOUNTS, CameraConfig
+    from .filters import FILTER_TYPES
+    from .sensors import SENSOR_PRESETS
+
+    d = CameraConfig()
+    g = p.add_argument_group("depth camera (overrides the scenario file; depth perception)")
+    g.add_argument(
+        "--camera-mount",
+        choices=CAMERA_MOUNTS,
+        help=f"forward: the optical axis along the motion; level: the motion's horizontal "
+        f"part, so the image stays upright when climbing (default {d.mount})",
+    )
+    g.add_argument(
+        "--noise-std",
+        type=float,
+        metavar="M",
+        help=f"Gaussian depth noise, 1-sigma [m] (default {d.noise_std:g}: none)",
+    )
+    g.add_argument(
+        "--sensor",
+        metavar="MODEL",
+        help=f"a depth sensor model (camera.sensor): {', '.join(SENSOR_PRESETS)}, with "
+        "+TYPE:VALUE terms (d435+dropout:0.05, kinect_v1+resolution:320x240)",
+    )
+    g.add_argument(
+        "--preprocess",
+        metavar="FILTER",
+        help=f"preprocessing of every depth image (camera.preprocess): "
+        f"{', '.join(FILTER_TYPES)}, or chains like inpaint+median",
+    )
+
+
+def _apply_camera(scenario: Any, args: argparse.Namespace) -> Any:
+    """``scenario`` with the camera flags applied (``None`` keeps the file's value)."""
+    from dataclasses import replace
+
+    from .limits import check_magnitude
+
+    changes: dict[str, Any] = {}
+    if getattr(args, "camera_mount", None) is not None:
+        changes["mount"] = args.camera_mount
+    noise = getattr(args, "noise_std", None)
+    if noise is not None:
+        check_magnitude(noise, field="--noise-std")
+        if not noise >= 0:
+            raise InputError(f"must be >= 0 m, got {noise}", field="--noise-std")
+        changes["noise_std"] = float(noise)
+    if getattr(args, "sensor", None) is not None:
+        from .sensors import parse_sensor
+
+        sensor = parse_sensor(args.sensor, field="--sensor")
+        try:
+            sensor.camera_for(scenario.camera.camera)  # a lower resolution must divide it
+        except InputError as exc:
+            raise InputError(exc.reason, field="--sensor") from exc
+        changes["sensor"] = sensor
+    if getattr(args, "preprocess", None) is not None:
+        from .filters import parse_filter
+
+        changes["preprocess"] = parse_filter(args.preprocess, field="--preprocess")
+    if not changes:
+        return scenario
+    return replace(scenario, camera=replace(scenario.camera, **changes))
+
+
+def _scenario(spec: str | Path, args: argparse.Namespace) -> Any:
+    """A scenario file or built-in name with every override flag applied."""
+    from .scenario import load_scenario
+
+    return _apply_camera(_apply_overrides(load_scenario(spec), args), args)
+
+
+# ------------------------------------------------------------------------------ output
+def _print_json(data: Any) -> None:
+    """``data`` as JSON on stdout (non-finite numbers as ``null``)."""
+    from .outputs import to_json
+
+    sys.stdout.write(to_json(data))
+    sys.stdout.flush()
+
+
+class _Observers:
+    """The ``on_step`` observers of ``vcnav simulate`` (video, TUM recording, Rerun), closed
+    together at the end (or dropped when the run fails)."""
+
+    def __init__(self) -> None:
+        self.items: list[Any] = []
+        self.video: Any = None
+        self.recorder: Any = None
+        self.rerun: Any = None
+
+    def add(self, observer: Any) -> Any:
+        self.items.append(observer)
+        return observer
+
+    def __call__(self, record: Any) -> None:
+        for observe in self.items:
+            observe(record)
+
+    def close(self) -> dict[str, Any]:
+        """Finish every output; what each wrote."""
+        done: dict[str, Any] = {}
+        if self.recorder is not None:
+            self.recorder.close()
+            done["record"] = {"path": self.recorder.out, "frames": self.recorder.frames}
+        for name in ("video", "rerun"):
+            item = getattr(self, name)
+            if item is not None:
+                path = item.close()
+                if path is not None:
+                    done[name] = {"path": path, "frames": item.frames}
+        return done
+
+    def abort(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+        for item in (self.video, self.rerun):
+            if item is not None:
+                item.abort()
+
+
+def _simulate_observers(args: argparse.Namespace, sim: Any, scenario: Any) -> _Observers:
+    """What ``--video``, ``--record`` and ``--rerun`` ask for, checked before the run."""
+    from .files import check_output_dir
+
+    observers = _Observers()
+    planner_name = sim.planner.name
+    if args.rerun:
+        from .rerun_log import RerunRecorder
+
+        check_output_dir(Path(args.rerun).parent, field="--rerun")
+        observers.rerun = observers.add(
+            RerunRecorder(
+                args.rerun, scenario.cones, obstacles=scenario.obstacles, goal=scenario.uav.goal,
+                uav_radius=scenario.uav.radius, every=args.record_every, name=scenario.name,
+            )
+        )  # fmt: skip
+    if args.chase and not args.video:
+        raise InputError("needs --video (the chase view goes beside the video's frames)",
+                         field="--chase")  # fmt: skip
+    if not (args.record or args.video):
+        return observers
+    flag = "--record" if args.record else "--video"
+    if sim.perception is None:
+        raise InputError(
+            f"needs a planner that scans the cones ({planner_name} does not)", field=flag
+        )
+    sim.observe()  # the first scan (reused by the first step) tells whether it has images
+    if sim.perception.frame is None:
+        raise InputError(
+            f"needs a camera perception such as depth ({sim.perception.name} has no images)",
+            field=flag,
+        )
+    if args.video:
+        from .overlay import RunVideo
+
+        check_output_dir(Path(args.video).parent, field="--video")
+        observers.video = observers.add(
+            RunVideo(
+                args.video,
+                scenario.cones,
+                fps=1.0 / (scenario.dt * args.record_every),  # real time
+                every=args.record_every,
+                max_range=scenario.camera.max_range,
+                chase=scenario.obstacles if args.chase else None,
+                goal=scenario.uav.goal,
+                uav_radius=scenario.uav.radius,
+            )
+        )
+    if args.record:
+        from .recording import TumRecorder
+
+        check_output_dir(args.record, field="--record")
+        cam = scenario.camera
+        # the recorded images' camera: the sensor's, if it lowers the resolution
+        shot = cam.camera if cam.sensor is None else cam.sensor.camera_for(cam.camera)
+        observers.recorder = observers.add(
+            TumRecorder(
+                args.record,
+                shot,
+                mount=cam.mount,
+                every=args.record_every,
+                min_range=cam.min_range,
+            )
+        )
+    return observers
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -109,10 +305,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     from .files import check_output_dir
     from .outputs import write_run
-    from .scenario import load_scenario
     from .simulation import Simulation
 
-    scenario = _apply_overrides(load_scenario(args.scenario), args)
+    scenario = _scenario(args.scenario, args)
     if args.stop_on_collision:
         scenario = replace(
             scenario, termination=replace(scenario.termination, stop_on_collision=True)
@@ -129,58 +324,19 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             planner_name,
             args.perception,
         )
-    observers: list[Any] = []
-    recorder = video = None
-    if args.record or args.video:
-        flag = "--record" if args.record else "--video"
-        if sim.perception is None:
-            raise InputError(
-                f"needs a planner that scans the cones ({planner_name} does not)", field=flag
-            )
-        sim.observe()  # the first scan (reused by the first step) tells whether it has images
-        if sim.perception.frame is None:
-            raise InputError(
-                f"needs a camera perception such as depth ({sim.perception.name} has no images)",
-                field=flag,
-            )
-        if args.video:
-            from .overlay import RunVideo
-
-            check_output_dir(Path(args.video).parent, field="--video")
-            video = RunVideo(
-                args.video,
-                scenario.cones,
-                fps=1.0 / (scenario.dt * args.record_every),  # real time
-                every=args.record_every,
-                max_range=scenario.camera.max_range,
-            )
-            observers.append(video)
-        if args.record:
-            from .recording import TumRecorder
-
-            check_output_dir(args.record, field="--record")
-            cam = scenario.camera
-            recorder = TumRecorder(
-                args.record,
-                cam.camera,
-                mount=cam.mount,
-                every=args.record_every,
-                min_range=cam.min_range,
-            )
-            observers.append(recorder)
-
-    def on_step(record: Any) -> None:
-        for observe in observers:
-            observe(record)
-
+    observers = _simulate_observers(args, sim, scenario)
     t0 = time.perf_counter()
     try:
-        result = sim.run(progress=_progress(args), on_step=on_step if observers else None)
-    finally:
-        if recorder is not None:
-            recorder.close()
+        result = sim.run(progress=_progress(args), on_step=observers if observers.items else None)
+    except BaseException:
+        observers.abort()
+        raise
+    extra = observers.close()
     files = write_run(result, out, plots=not args.no_plots)
     s = result.summary
+    if args.json:
+        _print_json({"summary": s, "out": out, "files": files, **extra})
+        return 0
     to_goal = "-" if s["time_to_goal_s"] is None else f"{s['time_to_goal_s']} s"
     clearance = "-" if s["min_clearance_m"] is None else f"{s['min_clearance_m']:.3f} m"
     print(
@@ -190,10 +346,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         f"({s['timing_ms']['step']['median']:.2f} ms median) in {time.perf_counter() - t0:.1f} s"
     )
     print(f"wrote {', '.join(p.name for p in files.values())} to {out}")
-    if recorder is not None:
-        print(f"recorded {recorder.frames} depth frames (TUM RGB-D layout) to {args.record}")
-    if video is not None and video.write() is not None:
-        print(f"wrote {len(video.frames)} overlay frames to {args.video}")
+    if "record" in extra:
+        print(f"recorded {extra['record']['frames']} depth frames (TUM RGB-D layout) to "
+              f"{args.record}")  # fmt: skip
+    if "video" in extra:
+        print(f"wrote {extra['video']['frames']} overlay frames to {extra['video']['path']}")
+    if "rerun" in extra:
+        rrd = extra["rerun"]["path"]
+        print(f"wrote a 3D recording of {extra['rerun']['frames']} steps to {rrd} "
+              f"(open it with: rerun {rrd})")  # fmt: skip
     return 0
 
 
@@ -215,7 +376,6 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .registry import planners as registered
     from .report import format_table
     from .resources import resolve_all
-    from .scenario import load_scenario
 
     planners = [p for p in args.planners.split(",") if p]
     if not planners:
@@ -223,13 +383,16 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     for name in planners:
         registered.lookup(name, field="--planners")
     paths = [p for spec in args.scenarios for p in resolve_all("scenario", spec)]
-    scenarios = [_apply_overrides(load_scenario(p), args) for p in paths]
+    scenarios = [_scenario(p, args) for p in paths]
     check_unique_names(scenarios)
     out = check_output_dir(args.out, field="--out")
     summaries = run_comparison(
         scenarios, planners, out, perception=args.perception, run_plots=not args.no_run_plots,
-        progress=_progress(args), title="vcnav compare",
+        progress=_progress(args), title="vcnav compare", resume=args.resume, **_executor(args),
     )  # fmt: skip
+    if args.json:
+        _print_json({"summaries": summaries, "out": out})
+        return 0
     print(format_table(summaries), end="")
     print(f"wrote comparison.md, comparison.csv and figures to {out}/")
     return 0
@@ -255,12 +418,264 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench_scaling(args: argparse.Namespace) -> int:
+    from .bench_scaling import format_scaling, run_scaling_bench
+    from .executor import BACKENDS
+
+    backends = tuple(b for b in args.backends.split(",") if b)
+    if not backends or any(b not in BACKENDS for b in backends):
+        raise InputError(
+            f"must be a comma-separated subset of {','.join(BACKENDS)}", field="--backends"
+        )
+    for flag, value, least in (("--episodes", args.episodes, 1), ("--workers", args.workers, 2)):
+        if value < least:
+            raise InputError(f"must be >= {least}, got {value}", field=flag)
+    planners = [p for p in args.planners.split(",") if p]
+    result = run_scaling_bench(
+        episodes=args.episodes, workers=args.workers, planners=planners,
+        perception=args.perception, seed=args.seed, backends=backends, progress=True,
+    )  # fmt: skip
+    print(format_scaling(result), end="")
+    return 0
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from .pipelines import run_pipeline
     from .resources import resolve
 
     path = resolve("pipeline", args.pipeline)
-    run_pipeline(path, out=None if args.out is None else Path(args.out), progress=_progress(args))
+    run_pipeline(
+        path, out=None if args.out is None else Path(args.out), progress=_progress(args),
+        resume=args.resume, **_executor(args),
+    )  # fmt: skip
+    return 0
+
+
+# ------------------------------------------------------------------ parallel runs (executor)
+def _add_executor_options(p: argparse.ArgumentParser, *, resume: str) -> None:
+    from .executor import BACKENDS, Threads
+
+    g = p.add_argument_group("parallel runs")
+    g.add_argument(
+        "--workers", type=int, default=1, metavar="W",
+        help="processes (pool) or concurrent tasks (ray); default 1: this process",
+    )  # fmt: skip
+    g.add_argument("--backend", choices=BACKENDS, default="pool", help="default pool")
+    g.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: a local Ray)")
+    g.add_argument(
+        "--blas-threads", type=int, default=Threads.blas, metavar="N",
+        help=f"BLAS threads per worker, via threadpoolctl; 0: the library's own "
+        f"(default {Threads.blas})",
+    )  # fmt: skip
+    g.add_argument(
+        "--open3d-threads", type=int, default=Threads.open3d, metavar="N",
+        help="Open3D threads per worker; 0: Open3D's own (default: 1 with several workers, "
+        "else Open3D's own)",
+    )  # fmt: skip
+    g.add_argument("--resume", action="store_true", help=resume)
+
+
+def _executor(args: argparse.Namespace) -> dict[str, Any]:
+    from .executor import Threads
+
+    threads = Threads(blas=args.blas_threads, open3d=args.open3d_threads)
+    if args.workers < 1:
+        raise InputError(f"must be >= 1, got {args.workers}", field="--workers")
+    if args.address is not None and args.backend != "ray":
+        raise InputError("needs --backend ray", field="--address")
+    return {
+        "workers": args.workers,
+        "backend": args.backend,
+        "address": args.address,
+        "threads": threads,
+    }
+
+
+# ------------------------------------------------------------------ generate, montecarlo
+def _add_generator_options(p: argparse.ArgumentParser) -> None:
+    from .generate import MOTIONS, SHAPES, GeneratorConfig
+
+    d = GeneratorConfig()
+    g = p.add_argument_group("scenario generator (a value, or a range lo,hi drawn per scenario)")
+
+    def knob(flag: str, field: str, help: str) -> None:
+        lo, hi = getattr(d, field)
+        g.add_argument(
+            flag, metavar="V|LO,HI", dest=f"gen_{field}", help=f"{help} (default {lo:g},{hi:g})"
+        )
+
+    knob("--crowd", "crowd", "obstacles in the crowd across the start-goal line")
+    knob("--crossers", "crossers", "obstacles on collision courses")
+    knob("--gap", "gap", "narrowest gap between crowd neighbours [UAV diameters]")
+    knob("--speed", "speed", "obstacle top speed [fraction of v_obs]")
+    knob("--bearing", "bearing_deg", "crossers' bearing [deg]: 0 ahead, 90 side, 180 behind")
+    knob("--elevation", "elevation_deg", "crossers' climb angle [deg]")
+    knob("--radius", "radius_m", "obstacles' covering radius [m]")
+    g.add_argument(
+        "--no-size-assumption", action="store_true",
+        help="let covering radius + UAV radius exceed the outer cone's base radius",
+    )  # fmt: skip
+    g.add_argument("--shapes", metavar="S,...", help=f"of {','.join(SHAPES)} (default all)")
+    g.add_argument("--motions", metavar="M,...", help=f"of {','.join(MOTIONS)} (default all)")
+    g.add_argument(
+        "--length", type=float, metavar="M", help=f"start to goal [m] (default {d.length_m:g})"
+    )
+
+
+def _generator_config(args: argparse.Namespace) -> Any:
+    from .generate import config_from_options, parse_range
+
+    options: dict[str, Any] = {}
+    for field in ("crowd", "crossers", "gap", "speed", "bearing_deg", "elevation_deg", "radius_m"):
+        text = getattr(args, f"gen_{field}")
+        if text is not None:
+            options[field] = parse_range(text, field, integer=field in ("crowd", "crossers"))
+    for field in ("shapes", "motions"):
+        text = getattr(args, field)
+        if text is not None:
+            options[field] = tuple(v for v in text.split(",") if v)
+    options["length_m"] = args.length
+    if args.no_size_assumption:
+        options["size_assumption"] = False
+    return config_from_options(options)
+
+
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from .generate import write_scenarios
+
+    paths = write_scenarios(
+        args.out, args.count, args.seed, _generator_config(args), first=args.first
+    )
+    print(f"wrote {len(paths)} scenario(s) to {args.out}/ ({paths[0].name} ... {paths[-1].name})")
+    return 0
+
+
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from .montecarlo import parse_sweep, run_montecarlo
+    from .montecarlo_report import format_paired, format_results, group_stats, paired_best
+
+    planners = [p for p in args.planners.split(",") if p]
+    perceptions = [p for p in args.perception.split(",") if p]
+    sweeps = [parse_sweep(text) for text in args.sweep]
+    if args.episodes is None or args.episodes < 1:
+        raise InputError(f"must be >= 1, got {args.episodes}", field="--episodes")
+    t0 = time.perf_counter()
+    lines = run_montecarlo(
+        args.out, episodes=args.episodes, planners=planners, perceptions=perceptions,
+        seed=args.seed, sweeps=sweeps, config=_generator_config(args), resume=args.resume,
+        overwrite=args.overwrite, progress=_progress(args),
+        **_executor(args),
+    )  # fmt: skip
+    stats = group_stats(lines)
+    print(format_results(stats), end="")
+    print()
+    print(format_paired(paired_best(lines, stats)), end="")
+    errors = sum(line.get("error") is not None for line in lines)
+    print(
+        f"{len(lines)} runs ({errors} raised) in {time.perf_counter() - t0:.1f} s; "
+        f"wrote episodes.jsonl, report.md, stats.json and figures to {args.out}/"
+    )
+    return 0
+
+
+def _list_arg(text: str, flag: str) -> tuple[str, ...]:
+    items = tuple(t.strip() for t in text.split(",") if t.strip())
+    if not items:
+        raise InputError("needs at least one comma-separated entry", field=flag)
+    return items
+
+
+def _cmd_accuracy(args: argparse.Namespace) -> int:
+    from .accuracy import AccuracyJob, ClosedLoop, Sweep, best_preprocessing, make_source, summarise
+    from .outputs import read_csv_rows
+    from .reference import TSDFConfig
+    from .scenario import load_scenario
+
+    flags = {
+        "sensors": "--sensor",
+        "filters": "--filter",
+        "noise_scales": "--noise-scales",
+        "planners": "--planners",
+        "voxel_size": "--voxel",
+        "max_depth": "--max-depth",
+        "depth_scale": "--depth-scale",
+        "pose_tolerance": "--pose-tolerance",
+    }
+
+    def numbers(text: str, flag: str, kind: type) -> tuple[Any, ...]:
+        try:
+            return tuple(kind(v) for v in _list_arg(text, flag))
+        except ValueError:
+            raise InputError(f"must be comma-separated numbers, got {text!r}", field=flag) from None
+
+    def checked(make: Any) -> Any:
+        """``make()``, its errors naming the command-line flag instead of the field."""
+        try:
+            return make()
+        except InputError as exc:
+            flag = flags.get((exc.field or "").split("[")[0], exc.field)
+            raise InputError(exc.reason, field=flag) from exc
+
+    scales = numbers(args.noise_scales, "--noise-scales", float)
+    sweep = Sweep(
+        sensors=_list_arg(args.sensor, "--sensor"),
+        noise_scales=scales,
+        filters=_list_arg(args.filter, "--filter"),
+        seed=args.seed,
+    )
+    checked(sweep.configurations)  # every name checked before any work
+    if args.every < 1:
+        raise InputError(f"must be >= 1, got {args.every}", field="--every")
+    tsdf = checked(lambda: TSDFConfig(voxel_size=args.voxel, max_depth=args.max_depth))
+    path = Path(args.source)
+    scenario = None
+    if path.suffix not in (".yaml", ".yml") and (path.exists() or set("*?[") & set(args.source)):
+        from .cones import VisionCones  # a recorded sequence (folder, bag, images, glob)
+
+        half = None if args.half_angles is None else _half_angles(args.half_angles)
+        cones = VisionCones().with_overrides(
+            height=args.cone_height, half_angles_deg=half, boundaries=args.boundaries
+        )
+        read = checked(lambda: _read_options(args))
+        source = checked(
+            lambda: make_source(
+                args.source, args.reference, cones=cones, clearance=args.clearance, tsdf=tsdf,
+                format=args.format, read=read,
+            )
+        )  # fmt: skip
+    else:
+        scenario = _apply_overrides(load_scenario(args.source), args)
+        source = make_source(
+            scenario, args.reference, every=args.every, planner=args.planner, tsdf=tsdf
+        )
+    closed = None
+    if args.closed_loop:
+        if scenario is None:
+            raise InputError(
+                "flies a scenario; SOURCE is a recorded sequence", field="--closed-loop"
+            )
+        closed = ClosedLoop(
+            (scenario,),
+            planners=_list_arg(args.planners, "--planners"),
+            sensors=sweep.sensors,
+            filters=sweep.filters,
+            seeds=numbers(args.seeds, "--seeds", int),
+        )
+        checked(closed.flights)
+    out = Path(args.out)
+    report = AccuracyJob(source, sweep, out, closed).run(
+        resume=args.resume, progress=_progress(args)
+    )
+    for best in best_preprocessing(summarise(read_csv_rows(out / "accuracy.csv"))):
+        b, raw = best["best"], best["raw"]
+        line = (
+            f"{best['sensor']}: best preprocessing {b['filter']} (false-free rate "
+            f"{b['false_free_rate']:.4f}, precision {b['precision']:.4f})"
+        )
+        if raw is not None and raw is not b:
+            line += f"; raw {raw['false_free_rate']:.4f}, {raw['precision']:.4f}"
+        print(line)
+    print(f"wrote accuracy.csv, {report.name} and figures to {out}/")
     return 0
 
 
@@ -268,15 +683,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 _SEQUENCE_FLAGS = {"half_angles_deg": "--half-angles", "height": "--cone-height", "path": "PATH"}
 
 
-def _add_sequence_options(p: argparse.ArgumentParser, *, outputs: bool = True) -> None:
-    """The flags of ``vcnav sequence`` (and of ``vcnav bench sequence``, without outputs)."""
+def _add_reading_options(p: argparse.ArgumentParser) -> None:
+    """How to read a recorded sequence: ``--format`` and the reading group (``vcnav
+    sequence``, ``vcnav accuracy``)."""
     from .sequences.base import SEQUENCE_FORMATS
 
-    p.add_argument(
-        "path",
-        metavar="PATH",
-        help="the sequence: a folder, a bag, a depth image or a quoted glob ('frames/*.png')",
-    )
     p.add_argument(
         "--format",
         choices=("auto", *SEQUENCE_FORMATS),
@@ -317,6 +728,33 @@ def _add_sequence_options(p: argparse.ArgumentParser, *, outputs: bool = True) -
         "(default 0.02)",
     )
     g.add_argument("--topic", help="the depth topic of a bag (default: the only one)")
+
+
+def _read_options(args: argparse.Namespace) -> Any:
+    """The :class:`~vcnav_perception.sequences.ReadOptions` of the reading flags."""
+    from .sequences import ReadOptions
+
+    pose_tolerance = args.pose_tolerance
+    if pose_tolerance is None:
+        pose_tolerance = ReadOptions.pose_tolerance
+    return ReadOptions(
+        intrinsics=args.intrinsics,
+        depth_scale=args.depth_scale,
+        zero=args.zero,
+        poses=args.poses,
+        pose_tolerance=pose_tolerance,
+        topic=args.topic,
+    )
+
+
+def _add_sequence_options(p: argparse.ArgumentParser, *, outputs: bool = True) -> None:
+    """The flags of ``vcnav sequence`` (and of ``vcnav bench sequence``, without outputs)."""
+    p.add_argument(
+        "path",
+        metavar="PATH",
+        help="the sequence: a folder, a bag, a depth image or a quoted glob ('frames/*.png')",
+    )
+    _add_reading_options(p)
     g = p.add_argument_group("processing (defaults: the simulation's)")
     g.add_argument(
         "--scenario",
@@ -350,7 +788,10 @@ def _add_sequence_options(p: argparse.ArgumentParser, *, outputs: bool = True) -
         choices=("keep-heading", "run-middle"),
         help="a fully free innermost cone while avoiding (default keep-heading)",
     )
-    g.add_argument("--sampling", choices=("bilinear", "nearest"), help="default bilinear")
+    g.add_argument(
+        "--sampling", choices=("bilinear", "nearest"),
+        help="how a boundary reads its depth sample (default bilinear)",
+    )  # fmt: skip
     g.add_argument("--min-range", type=float, metavar="M", help="nearer depths are unknown")
     g.add_argument("--max-range", type=float, metavar="M", help="farther depths are no return")
     _add_cone_options(p)
@@ -362,13 +803,20 @@ def _add_sequence_options(p: argparse.ArgumentParser, *, outputs: bool = True) -
         )
         g.add_argument("--overlays", action="store_true", help="DIR/overlays/<index>.png per frame")
         g.add_argument(
-            "--video", metavar="FILE", help="overlay video (.mp4 or .gif), frame by frame"
-        )
+            "--video", metavar="FILE",
+            help="overlay video, streamed frame by frame: .mp4 (H.264, needs the video "
+            "extra) or .gif",
+        )  # fmt: skip
+        g.add_argument(
+            "--rerun", metavar="FILE.rrd",
+            help="3D recording for the Rerun viewer: camera poses, depth, points and cone "
+            "scans per frame (needs the rerun extra)",
+        )  # fmt: skip
         g.add_argument("--fps", type=float, help="video frame rate (default: real time, else 10)")
         g.add_argument("--no-plots", action="store_true", help="skip free_fraction.png")
         g.add_argument("--resume", action="store_true", help="continue an interrupted run in DIR")
         g.add_argument("--overwrite", action="store_true", help="start again over a run in DIR")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress")
+    _quiet(p)
 
 
 def _flag_error(exc: InputError) -> InputError:
@@ -396,7 +844,6 @@ def _cmd_sequence(args: argparse.Namespace) -> int:
         job = _sequence_job(args)
         run = job.run(
             progress=_progress(args),
-            log_every=None if args.quiet else 5.0,
             report=lambda line: print(line, flush=True),
         )
     except InputError as exc:
@@ -428,9 +875,10 @@ def _cmd_bench_sequence(args: argparse.Namespace) -> int:
 
 def _add_sequence_parsers(sub: Any, bench: Any) -> None:
     """``vcnav sequence`` and ``vcnav bench sequence``."""
-    p = sub.add_parser(
+    p = _add(
+        sub,
         "sequence",
-        help="process a recorded depth sequence: frames.csv, scans.npz, summary.json",
+        "process a recorded depth sequence: frames.csv, scans.npz, summary.json",
         description="Every frame of a recorded depth sequence (TUM RGB-D, 7-Scenes/3DMatch, "
         "Redwood/Open3D, a folder of depth images, a ROS 1/2 bag) through the vision cones: "
         "the scan, the switching rule and the direction, as in simulation. Timestamped poses "
@@ -438,32 +886,169 @@ def _add_sequence_parsers(sub: Any, bench: Any) -> None:
     )
     _add_sequence_options(p)
     p.set_defaults(func=_cmd_sequence)
-    b = bench.add_parser(
-        "sequence", help="reading only vs the whole vcnav sequence run: frames/s and the ratio"
-    )
+    b = _add(
+        bench, "sequence", "reading only vs the whole vcnav sequence run: frames/s and the ratio",
+        command="bench sequence",
+    )  # fmt: skip
     _add_sequence_options(b, outputs=False)
     b.add_argument("--rounds", type=int, default=3, help="alternating rounds (default 3)")
     b.set_defaults(func=_cmd_bench_sequence)
 
 
-def _build_parser() -> argparse.ArgumentParser:
-    from .registry import PAPER_PLANNERS, perceptions, planners
+# ------------------------------------------------------------------------------ list
+#: What ``vcnav list`` lists, and where each is used.
+LIST_KINDS: dict[str, str] = {
+    "scenarios": "vcnav simulate NAME, vcnav compare NAME ...",
+    "pipelines": "vcnav run NAME",
+    "meshes": "mesh: NAME in a scenario's obstacles",
+    "planners": "--planner NAME, planner.name in a scenario",
+    "perceptions": "--perception NAME, perception.mode in a scenario",
+}
 
-    planner_names, perception_names = planners.names(), perceptions.names()
 
-    parser = _Parser(
-        prog="vcnav",
-        description="3D vision-cone navigation among moving mesh obstacles "
-        "(Ming & Huang, Drones 2021).",
-    )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+def _leading_comment(path: Path) -> str:
+    """The first sentence of a file's leading ``#`` comment block."""
+    lines = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if not line.startswith("#"):
+            break
+        lines.append(line.lstrip("#").strip())
+    text = " ".join(line for line in lines if line)
+    sentence = re.split(r"(?<=[a-z0-9)]\.)\s+(?=[A-Z])", text, maxsplit=1)[0]
+    return sentence if len(sentence) <= 140 else sentence[:139].rsplit(" ", 1)[0] + " …"
 
-    p = sub.add_parser(
-        "simulate", help="fly one scenario and write summary.json, trajectory.csv and plots"
-    )
+
+def _catalog(kind: str) -> list[tuple[str, str]]:
+    """``(name, description)`` of every built-in (or registered) ``kind``."""
+    from .config import read_yaml
+    from .registry import perceptions, planners
+    from .resources import builtin_names, resolve
+
+    if kind in ("planners", "perceptions"):
+        registry = planners if kind == "planners" else perceptions
+        return [(name, registry[name].description) for name in registry.names()]
+    if kind == "meshes":
+        from .obstacles import PRIMITIVES, load_mesh
+
+        rows = [(name, "primitive made at unit size (scale multiplies it)") for name in PRIMITIVES]
+        for name in builtin_names("mesh"):
+            path = resolve("mesh", name)
+            if path.suffix.lower() in (".py", ".md"):
+                continue
+            mesh = load_mesh(path)
+            size = " x ".join(f"{v:.1f}" for v in mesh.extents)
+            rows.append((name, f"{len(mesh.faces)} faces, {size} m at scale 1"))
+        return rows
+    single = kind[:-1]  # scenario, pipeline
+    rows = []
+    for name in builtin_names(single):
+        path = resolve(single, name)
+        data = read_yaml(path) if single == "scenario" else {}
+        text = data.get("description") if isinstance(data, dict) else None
+        rows.append((name, " ".join(str(text).split()) if text else _leading_comment(path)))
+    return rows
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    kinds = list(LIST_KINDS) if args.kind == "all" else [args.kind]
+    listing = {kind: _catalog(kind) for kind in kinds}
+    if args.json:
+        _print_json({k: [{"name": n, "description": d} for n, d in v] for k, v in listing.items()})
+        return 0
+    for i, (kind, rows) in enumerate(listing.items()):
+        width = max((len(n) for n, _ in rows), default=0)
+        print(("\n" if i else "") + f"{kind} ({LIST_KINDS[kind]}):")
+        for name, text in rows:
+            print(f"  {name:<{width}}  {text}".rstrip())
+    return 0
+
+
+def _add_list_parser(sub: Any) -> None:
+    p = _add(
+        sub, "list",
+        "the built-in scenarios, pipelines and meshes and the registered planners and "
+        "perception backends, with their descriptions",
+    )  # fmt: skip
     p.add_argument(
-        "scenario", help="scenario YAML file, or the name of a built-in one (e.g. fig08_single)"
+        "kind", nargs="?", default="all", choices=("all", *LIST_KINDS),
+        help="what to list (default all)",
+    )  # fmt: skip
+    _json_flag(p, "the names and descriptions")
+    p.set_defaults(func=_cmd_list)
+
+
+# ------------------------------------------------------------------------------ the parser
+#: One example per subcommand, shown at the end of its ``--help`` (and of ``vcnav --help``).
+EXAMPLES: dict[str, str] = {
+    "simulate": "vcnav simulate fig09_moving --planner vcone --perception depth "
+    "--video run.mp4 --out vcnav-out/fig09",
+    "demo": "vcnav demo --out vcnav-demo",
+    "compare": "vcnav compare fig10_crowd_a fig11_crowd_b --planners vcone,wsg "
+    "--perception spheres --out vcnav-compare",
+    "bench step": "vcnav bench step --obstacles 20 --modes spheres,depth",
+    "bench sequence": "vcnav bench sequence data/sequences/fig08_single_depth --rounds 3",
+    "sequence": "vcnav sequence data/sequences/fig08_single_depth --video seq.mp4 "
+    "--out vcnav-out/seq",
+    "run": "vcnav run ci_reduced --out vcnav-out/ci",
+    "accuracy": "vcnav accuracy fig08_single --sensor none,kinect_v1 --filter none,median "
+    "--out vcnav-accuracy",
+    "generate": "vcnav generate --out scenarios --count 10 --seed 1 --crowd 4,8",
+    "montecarlo": "vcnav montecarlo --episodes 50 --planners vcone,wsg --perception rays "
+    "--workers 2 --out vcnav-montecarlo",
+    "bench scaling": "vcnav bench scaling --episodes 12 --workers 2 --backends pool",
+    "list": "vcnav list scenarios",
+}
+
+
+def _with_example(command: str, text: str | None = None) -> str:
+    """An epilog: ``text`` (if any) and the subcommand's example."""
+    example = f"example:\n  {EXAMPLES[command]}"
+    return f"{text}\n\n{example}" if text else example
+
+
+def _add(sub: Any, name: str, help: str, *, command: str | None = None, **kwargs: Any) -> Any:
+    """A subcommand parser whose help ends with its example."""
+    return sub.add_parser(
+        name, help=help, description=kwargs.pop("description", help[:1].upper() + help[1:]),
+        epilog=_with_example(command or name, kwargs.pop("epilog", None)),
+        formatter_class=argparse.RawDescriptionHelpFormatter, **kwargs,
+    )  # fmt: skip
+
+
+def _quiet(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "-q", "--quiet", action="store_true",
+        help="no progress (default: a bar on a terminal, else a line every few seconds)",
+    )  # fmt: skip
+
+
+def _json_flag(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument(
+        "--json", action="store_true",
+        help=f"print {what} as JSON on stdout instead of the text report (progress and "
+        "warnings stay on stderr)",
+    )  # fmt: skip
+
+
+def _builtins_epilog() -> str:
+    """The built-in scenarios and pipelines, and an example per subcommand."""
+    from .resources import builtin_names
+
+    examples = "\n".join(f"  {line}" for line in EXAMPLES.values())
+    return (
+        f"built-in scenarios: {', '.join(builtin_names('scenario'))}\n"
+        f"built-in pipelines: {', '.join(builtin_names('pipeline'))}\n"
+        "(vcnav list shows them with their descriptions, and the meshes, planners and "
+        "perception backends)\n\n"
+        f"examples:\n{examples}"
+    )
+
+
+def _add_simulate_parser(sub: Any, planner_names: Sequence[str], perception_names: Sequence[str]
+                         ) -> None:  # fmt: skip
+    p = _add(sub, "simulate", "fly one scenario and write summary.json, trajectory.csv and plots")
+    p.add_argument(
+        "scenario", help="scenario YAML file, or the name of a built-in one (see vcnav list)"
     )
     p.add_argument(
         "--planner", choices=planner_names, help="default: the scenario's (vcone-modified)"
@@ -485,17 +1070,34 @@ def _build_parser() -> argparse.ArgumentParser:
         "--record", metavar="DIR", help="write the depth frames as a TUM RGB-D-style sequence"
     )
     p.add_argument(
-        "--video", metavar="FILE", help="write cone overlays on the depth frames (.mp4 or .gif)"
-    )
+        "--video", metavar="FILE",
+        help="write cone overlays on the depth frames, streamed: .mp4 (H.264, needs the "
+        "video extra) or .gif (small clips)",
+    )  # fmt: skip
     p.add_argument(
-        "--record-every", type=int, default=1, metavar="N", help="record (and film) every N-th step"
-    )
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+        "--chase", action="store_true",
+        help="with --video: a chase-camera view of the scene (meshes, UAV, path, chosen "
+        "direction) beside every frame",
+    )  # fmt: skip
+    p.add_argument(
+        "--rerun", metavar="FILE.rrd",
+        help="write a 3D recording for the Rerun viewer: meshes, UAV, path, cones, depth "
+        "and points per step (needs the rerun extra)",
+    )  # fmt: skip
+    p.add_argument(
+        "--record-every", type=int, default=1, metavar="N",
+        help="record, film and log to Rerun every N-th step (default 1)",
+    )  # fmt: skip
+    _json_flag(p, "the summary and the files written")
+    _quiet(p)
     _add_cone_options(p)
+    _add_camera_options(p)
     p.set_defaults(func=_cmd_simulate)
 
-    p = sub.add_parser(
-        "demo", help="the built-in crowd scenarios with all planners; prints a comparison table"
+
+def _add_demo_parser(sub: Any, perception_names: Sequence[str]) -> None:
+    p = _add(
+        sub, "demo", "the built-in crowd scenarios with all planners; prints a comparison table"
     )
     p.add_argument(
         "--out", default="vcnav-demo", metavar="DIR", help="output directory (default vcnav-demo)"
@@ -503,10 +1105,15 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--perception", choices=perception_names, default=None, help="default: each scenario's"
     )
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    _quiet(p)
     p.set_defaults(func=_cmd_demo)
 
-    p = sub.add_parser("compare", help="planners side by side on scenarios: table and figures")
+
+def _add_compare_parser(sub: Any, planner_names: Sequence[str], perception_names: Sequence[str]
+                        ) -> None:  # fmt: skip
+    from .registry import PAPER_PLANNERS
+
+    p = _add(sub, "compare", "planners side by side on scenarios: table and figures")
     p.add_argument(
         "scenarios",
         nargs="+",
@@ -532,33 +1139,221 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--no-run-plots", action="store_true", help="only the comparison figures, not each run's"
     )
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    _json_flag(p, "every run's summary")
+    _quiet(p)
     _add_cone_options(p)
+    _add_camera_options(p)
+    _add_executor_options(p, resume="keep the finished runs in --out whose inputs match")
     p.set_defaults(func=_cmd_compare)
 
-    p = sub.add_parser("bench", help="benchmarks (printed, not asserted)")
-    bench = p.add_subparsers(dest="bench", required=True, parser_class=_Parser)
-    b = bench.add_parser(
-        "step",
-        help="time one closed-loop step per perception backend vs the ray-cast floor, and "
-        "the step with tracking vs the depth step",
-    )
-    b.add_argument("--obstacles", type=int, default=20, help="moving mesh obstacles (default 20)")
-    b.add_argument("--seed", type=int, default=0)
-    b.add_argument(
-        "--modes",
-        default="spheres,rays0,rays,depth,tracked",
-        help="backends; rays0 = rays at clearance 0, tracked = depth with prediction: tracked",
-    )
-    b.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
-    b.set_defaults(func=_cmd_bench)
-    _add_sequence_parsers(sub, bench)
 
-    p = sub.add_parser("run", help="run a pipeline file (see pipelines/)")
+def _add_accuracy_parser(sub: Any) -> None:
+    p = _add(
+        sub, "accuracy", "perception accuracy: sensor models x preprocessing against ground truth"
+    )
+    p.add_argument(
+        "source",
+        help="a scenario (file or built-in name: exact reference) or a recorded sequence "
+        "(directory or bag: TSDF reference)",
+    )
+    p.add_argument(
+        "--sensor",
+        default="none",
+        help="comma-separated sensor models: none, kinect_v1, d435, with +TYPE:VALUE terms "
+        "(d435+dropout:0.05, kinect_v1+resolution:320x240) (default none)",
+    )
+    p.add_argument(
+        "--noise-scales",
+        default="1",
+        metavar="K,...",
+        help="multipliers of each sensor's axial noise (default 1)",
+    )
+    p.add_argument(
+        "--filter",
+        default="none",
+        help="comma-separated preprocessing: none, median, bilateral, close, inpaint, and "
+        "chains like inpaint+median (default none)",
+    )
+    p.add_argument(
+        "--reference",
+        choices=("exact", "tsdf"),
+        help="default: exact for a scenario, tsdf for a sequence",
+    )
+    p.add_argument(
+        "--every",
+        type=int,
+        default=5,
+        metavar="N",
+        help="score every N-th state of the scenario's flight (default 5)",
+    )
+    p.add_argument(
+        "--planner",
+        choices=("vcone", "vcone-modified"),
+        help="the planner flown (default: the scenario's)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
+    p.add_argument(
+        "--voxel", type=float, default=0.02, metavar="M", help="TSDF voxel size [m] (default 0.02)"
+    )
+    p.add_argument(
+        "--max-depth",
+        type=float,
+        default=5.0,
+        metavar="M",
+        help="TSDF: depths beyond are not fused [m] (default 5)",
+    )
+    p.add_argument(
+        "--closed-loop",
+        action="store_true",
+        help="also fly the scenario on every sensor and preprocessing",
+    )
+    p.add_argument(
+        "--planners",
+        default="vcone,vcone-modified",
+        help="closed loop: planners (default vcone,vcone-modified)",
+    )
+    p.add_argument("--seeds", default="0,1,2", help="closed loop: noise seeds (default 0,1,2)")
+    p.add_argument(
+        "--out",
+        default="vcnav-accuracy",
+        metavar="DIR",
+        help="output directory (default vcnav-accuracy)",
+    )
+    p.add_argument(
+        "--resume", action="store_true", help="keep the rows already in DIR and compute the rest"
+    )
+    _quiet(p)
+    _add_reading_options(p)
+    _add_cone_options(p)
+    p.set_defaults(func=_cmd_accuracy)
+
+
+def _add_bench_parser(sub: Any, perception_names: Sequence[str]) -> Any:
+    """``vcnav bench`` and ``vcnav bench step``; returns the ``bench`` subparsers."""
+    from .bench import BENCH_MODES
+
+    p = sub.add_parser("bench", help="benchmarks (printed, not asserted)",
+                       description="Benchmarks (printed, not asserted).")  # fmt: skip
+    bench = p.add_subparsers(dest="bench", required=True, parser_class=_Parser)
+    b = _add(
+        bench, "step", "time one closed-loop step per perception backend vs the ray-cast floor",
+        command="bench step",
+    )  # fmt: skip
+    b.add_argument("--obstacles", type=int, default=20, help="moving mesh obstacles (default 20)")
+    b.add_argument(
+        "--seed", type=int, default=0,
+        help="seed of the random obstacle field (default 0; the same seed, the same field)",
+    )  # fmt: skip
+    b.add_argument(
+        "--modes", default=",".join(BENCH_MODES), metavar="MODE,...",
+        help=f"comma-separated backends, of {', '.join(BENCH_MODES)} (rays0: rays at "
+        f"clearance 0; tracked: depth with prediction: tracked; default all)",
+    )  # fmt: skip
+    _quiet(b)
+    b.set_defaults(func=_cmd_bench)
+    from .registry import PAPER_PLANNERS
+
+    b = _add(
+        bench, "scaling",
+        "Monte Carlo episodes/s per backend and workers, threads, perception cost",
+        command="bench scaling",
+    )  # fmt: skip
+    b.add_argument("--episodes", type=int, default=12, help="episodes per batch (default 12)")
+    b.add_argument(
+        "--workers", type=int, default=2, help="the parallel batches' workers (default 2)"
+    )
+    b.add_argument("--planners", default=",".join(PAPER_PLANNERS), help="default: the paper's four")
+    b.add_argument("--perception", default="rays", choices=perception_names, help="default rays")
+    b.add_argument(
+        "--backends", default="pool,ray", metavar="B,...",
+        help="comma-separated, of pool, ray (default pool,ray)",
+    )  # fmt: skip
+    b.add_argument("--seed", type=int, default=0, help="seed of the random episodes (default 0)")
+    b.set_defaults(func=_cmd_bench_scaling)
+    return bench
+
+
+def _add_run_parser(sub: Any) -> None:
+    p = _add(sub, "run", "run a pipeline file (see pipelines/ and vcnav list pipelines)")
     p.add_argument("pipeline", help="pipeline YAML file, or the name of a built-in one")
     p.add_argument("--out", metavar="DIR", help="output directory (default: the pipeline's)")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    _quiet(p)
+    _add_executor_options(p, resume="keep each job's finished runs whose inputs match")
     p.set_defaults(func=_cmd_run)
+
+
+def _add_generate_parser(sub: Any) -> None:
+    p = _add(sub, "generate", "write random scenario files (seeded)")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for the YAML files")
+    p.add_argument("--count", type=int, default=1, metavar="N", help="scenarios (default 1)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="family seed (default 0)")
+    p.add_argument(
+        "--first", type=int, default=0, metavar="I",
+        help="first index: file I is episode I of vcnav montecarlo --seed S",
+    )  # fmt: skip
+    _add_generator_options(p)
+    p.set_defaults(func=_cmd_generate)
+
+
+def _add_montecarlo_parser(sub: Any, planner_names: Sequence[str], perception_names: Sequence[str]
+                           ) -> None:  # fmt: skip
+    from .registry import PAPER_PLANNERS
+
+    p = _add(sub, "montecarlo", "planners on many random scenarios: rates with intervals, report")
+    p.add_argument(
+        "--episodes", type=int, required=True, metavar="N",
+        help="random scenarios, each flown by every planner (and sweep value)",
+    )  # fmt: skip
+    p.add_argument(
+        "--planners", default=",".join(PAPER_PLANNERS),
+        help=f"comma-separated, of {', '.join(planner_names)} (default: the paper's four)",
+    )  # fmt: skip
+    p.add_argument(
+        "--perception", default="rays",
+        help=f"comma-separated, of {', '.join(perception_names)}, for planners that scan "
+        "(default rays)",
+    )  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="run seed (default 0)")
+    p.add_argument(
+        "--out", default="vcnav-montecarlo", metavar="DIR", help="default vcnav-montecarlo"
+    )
+    p.add_argument(
+        "--sweep", action="append", default=[], metavar="PARAM=V1,V2",
+        help="fly every episode at each value: clearance, cone_height, half_angles (5:10:15:20), "
+        "boundaries, or a planner's parameter (wsg.margin, yab.bearing_deg); repeatable",
+    )  # fmt: skip
+    p.add_argument(
+        "--overwrite", action="store_true", help="delete the run already in --out, then start"
+    )
+    _quiet(p)
+    _add_executor_options(p, resume="continue the run in --out: fly only what is missing")
+    _add_generator_options(p)
+    p.set_defaults(func=_cmd_montecarlo)
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    from .registry import perceptions, planners
+
+    planner_names, perception_names = planners.names(), perceptions.names()
+    parser = _Parser(
+        prog="vcnav",
+        description="3D vision-cone navigation among moving mesh obstacles "
+        "(Ming & Huang, Drones 2021).",
+        epilog=_builtins_epilog(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add_simulate_parser(sub, planner_names, perception_names)
+    _add_demo_parser(sub, perception_names)
+    _add_compare_parser(sub, planner_names, perception_names)
+    bench = _add_bench_parser(sub, perception_names)
+    _add_sequence_parsers(sub, bench)
+    _add_run_parser(sub)
+    _add_accuracy_parser(sub)
+    _add_generate_parser(sub)
+    _add_montecarlo_parser(sub, planner_names, perception_names)
+    _add_list_parser(sub)
     return parser
 
 

@@ -68,6 +68,8 @@ _SEED_DIRECTIONS = np.array(
 
 PRIMITIVES: tuple[str, ...] = ("sphere", "box", "cylinder", "capsule")
 MESH_SUFFIXES: tuple[str, ...] = (".obj", ".ply", ".stl", ".glb", ".gltf", ".off")
+#: Cached native objects of an :class:`Obstacle` that are not pickled.
+_BUILT_ONCE = frozenset({"raycasting_scene", "fcl_geometry"})
 
 
 # --------------------------------------------------------------------------- geometry
@@ -379,6 +381,11 @@ class Obstacle:
         self._center_offset = self.rotation @ self.sphere_center_body  # body origin -> centre
         self.watertight = bool(self.mesh.is_watertight)
 
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled without the built BVHs (native objects; rebuilt on first use), so a
+        scenario can be sent to worker processes."""
+        return {k: v for k, v in self.__dict__.items() if k not in _BUILT_ONCE}
+
     def translation(self, t: float) -> FloatArray:
         """Body origin in the world at time ``t`` : (3,) float."""
         return self.motion.position(t)
@@ -402,6 +409,13 @@ class Obstacle:
     def raycasting_scene(self) -> Any:
         """Open3D ``RaycastingScene`` holding only the body-frame mesh (built once)."""
         return raycasting_scene([self.mesh])
+
+    def prepare(self) -> None:
+        """Build both BVHs now (FCL builds lazily, Open3D at the first cast), so that the
+        first close approach of a run does not pay for them (a 1.3M-triangle mesh: ~11 s)."""
+        o3d = open3d()
+        self.raycasting_scene.cast_rays(o3d.core.Tensor(np.zeros((1, 6), dtype=np.float32)))
+        _ = self.fcl_geometry
 
     @cached_property
     def fcl_geometry(self) -> Any:

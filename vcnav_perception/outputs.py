@@ -2,7 +2,9 @@
 leaves a half-written file.
 
 ``summary.json``, ``trajectory.csv`` and tables are first written to a temporary file in the
-same directory, then moved into place with :func:`os.replace`.
+same directory, then moved into place with :func:`os.replace`. Results that grow row by row
+(:class:`CsvLog`: accuracy sweeps, closed-loop flights) are appended and flushed one line at
+a time, and a resumed log drops a last line cut off mid-write.
 """
 
 from __future__ import annotations
@@ -11,27 +13,39 @@ import csv
 import io
 import json
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .files import atomic_write_text
+from .errors import InputError
+from .files import TextStream, atomic_write_text
 from .simulation import TRAJECTORY_COLUMNS, SimulationResult
 
-__all__ = ["csv_cells", "write_csv", "write_json", "write_run"]
+__all__ = [
+    "CsvLog",
+    "csv_cells",
+    "jsonable",
+    "read_csv_rows",
+    "read_trajectory",
+    "to_json",
+    "write_csv",
+    "write_json",
+    "write_run",
+]
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
+    """Plain JSON data: numpy to Python, paths to text, non-finite floats to ``None``."""
     if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
+        return jsonable(value.tolist())
     if isinstance(value, np.generic):
-        return _jsonable(value.item())
+        return jsonable(value.item())
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, Path):
@@ -39,9 +53,15 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def to_json(data: Any) -> str:
+    """``data`` as indented JSON text ending in a newline: non-finite floats become ``null``,
+    numpy values plain numbers and lists, paths strings."""
+    return json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n"
+
+
 def write_json(path: str | Path, data: Any) -> Path:
-    """Atomic JSON (non-finite floats become ``null``)."""
-    return atomic_write_text(path, json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n")
+    """Atomic JSON (:func:`to_json`)."""
+    return atomic_write_text(path, to_json(data))
 
 
 def _cell(value: Any) -> Any:
@@ -71,6 +91,15 @@ def write_csv(path: str | Path, header: Sequence[str], rows: Iterable[Sequence[A
     return atomic_write_text(path, buf.getvalue())
 
 
+def read_csv_rows(path: str | Path) -> list[dict[str, str]]:
+    """The rows of a CSV file with a header, as dicts of cell text (``[]`` if it is missing)."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    with path.open(encoding="utf-8", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
 def write_run(
     result: SimulationResult, out_dir: str | Path, *, plots: bool = True
 ) -> dict[str, Path]:
@@ -87,3 +116,95 @@ def write_run(
 
         files.update(plot_run(result, out))
     return files
+
+
+def read_trajectory(path: str | Path) -> dict[str, np.ndarray]:
+    """``trajectory.csv`` read back (the inverse of :func:`write_run`'s table): arrays as in
+    :attr:`~vcnav_perception.simulation.SimulationResult.trajectory` for ``t``, ``position``,
+    ``heading``, ``speed``, ``clearance``, ``sphere_clearance``, ``mode`` and
+    ``goal_distance`` (empty cells are NaN)."""
+    rows = read_csv_rows(path)
+
+    def column(name: str) -> np.ndarray:
+        return np.array([float(r[name]) if r[name] != "" else np.nan for r in rows])
+
+    return {
+        "t": column("t"),
+        "position": np.stack([column(k) for k in ("x", "y", "z")], axis=1),
+        "heading": np.stack([column(k) for k in ("ax", "ay", "az")], axis=1),
+        "speed": column("speed"),
+        "clearance": column("clearance_m"),
+        "sphere_clearance": column("sphere_clearance_m"),
+        "mode": np.array([r["mode"] for r in rows]),
+        "goal_distance": column("goal_distance_m"),
+    }
+
+
+class CsvLog:
+    """A CSV file that grows one row at a time, for long jobs that must not lose work.
+
+    Every :meth:`append` writes one line and flushes it, so an interrupted job
+    keeps every finished row. With ``resume=True`` an existing file is kept: a last line cut
+    off mid-write (no newline) and rows with the wrong number of cells are dropped (the file
+    is rewritten atomically without them), and :attr:`rows` holds the rows already there;
+    otherwise the file is started afresh with the header.
+
+    Parameters
+    ----------
+    path : str or Path
+    header : sequence of str
+    resume : bool
+
+    Raises
+    ------
+    InputError
+        Resuming a file whose header differs from ``header``.
+    """
+
+    def __init__(self, path: str | Path, header: Sequence[str], *, resume: bool = False):
+        self.path = Path(path)
+        self.header = list(header)
+        self.rows: list[dict[str, str]] = []
+        if resume and self.path.is_file():
+            text = self.path.read_text(encoding="utf-8")
+            if text and not text.endswith("\n"):
+                text = text[: text.rfind("\n") + 1]  # drop a line cut off mid-write
+            records = list(csv.reader(io.StringIO(text)))
+            if records and records[0] != self.header:
+                raise InputError(
+                    "was written with other columns; resume with the same version or use "
+                    "another output directory",
+                    file=self.path,
+                )
+            complete = [r for r in records[1:] if len(r) == len(self.header)]
+            self.rows = [dict(zip(self.header, r, strict=True)) for r in complete]
+        buf = io.StringIO()
+        writer = csv.writer(buf, lineterminator="\n")
+        writer.writerow(self.header)
+        for row in self.rows:
+            writer.writerow([row[h] for h in self.header])
+        # the kept rows replace the file atomically; new rows are appended to that file
+        atomic_write_text(self.path, buf.getvalue())
+        try:
+            handle = self.path.open("a", encoding="utf-8", newline="")
+        except OSError as exc:
+            raise InputError(f"cannot append ({exc.strerror or exc})", file=self.path) from exc
+        self._stream = TextStream(handle, self.path)  # flushed writes, errors name the file
+
+    def append(self, row: Mapping[str, Any]) -> None:
+        """Write one row (a mapping over the header; missing cells are empty) and flush it."""
+        cells = csv_cells([row.get(h, "") for h in self.header])
+        line = io.StringIO()
+        csv.writer(line, lineterminator="\n").writerow(cells)
+        self._stream.write(line.getvalue())
+        as_read = ["" if c is None else str(c) for c in cells]  # what csv writes and reads
+        self.rows.append(dict(zip(self.header, as_read, strict=True)))
+
+    def close(self) -> None:
+        self._stream.close()
+
+    def __enter__(self) -> CsvLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

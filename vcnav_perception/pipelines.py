@@ -18,6 +18,15 @@
           path: ../data/sequences/fig08_single_depth
           scenario: fig08_single  # optional; any key of `vcnav sequence` (flags with _)
           out: replay
+      - accuracy:                 # perception accuracy (see vcnav_perception.accuracy)
+          source: fig10_crowd_a   # a scenario (exact reference) or a recorded sequence (TSDF)
+          every: 5                # score every 5th state of the flight
+          sensors: [none, kinect_v1, d435+dropout:0.05]
+          noise_scales: [0.5, 1, 2]
+          filters: [none, median, inpaint+median]
+          closed_loop: {scenarios: [fig08_single], planners: [vcone], seeds: [0, 1]}
+          # optional: reference (exact|tsdf), planner (flown), seed, voxel_size and
+          # max_depth (TSDF), cone/clearance overrides as for compare, out
 
 Scenario paths (and glob patterns) are relative to the pipeline file, then to the built-in
 scenarios (``crossing/*`` is the crossing family); a sequence's paths (``path``,
@@ -27,22 +36,21 @@ scenarios (``crossing/*`` is the crossing family); a sequence's paths (``path``,
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
 from typing import Any
 
-from .compare import check_unique_names, run_comparison
+from .compare import check_unique_names, run_comparison, run_one
 from .config import Fields, read_yaml
 from .errors import InputError
 from .files import check_output_dir, check_relative_dir
-from .outputs import write_run
 from .prediction import PREDICTIONS
+from .progress import ProgressMode
 from .registry import PAPER_PLANNERS, Registry, perceptions, planners
 from .report import format_table
 from .resources import resolve, resolve_all
 from .scenario import Scenario, check_prediction, load_scenario
-from .simulation import simulate
 
 __all__ = ["JOB_TYPES", "run_pipeline"]
 
@@ -121,6 +129,10 @@ class JobContext:
     base_dir: Path
     out_dir: Path
     index: int
+    #: Keep finished runs (``vcnav run --resume``), and how to run flights in parallel
+    #: (:func:`~vcnav_perception.executor.run_tasks` keywords).
+    resume: bool = False
+    executor: dict[str, Any] = field(default_factory=dict)
 
     def out(self, g: Fields, name: str) -> Path:
         """The job's output folder: its ``out``, a relative folder inside the pipeline's
@@ -138,7 +150,7 @@ class Job:
 
     kind: str
     out: Path
-    run: Callable[[bool], list[dict[str, Any]]]
+    run: Callable[[ProgressMode], list[dict[str, Any]]]
 
 
 def _compare_job(g: Fields, ctx: JobContext) -> Job:
@@ -155,10 +167,10 @@ def _compare_job(g: Fields, ctx: JobContext) -> Job:
     plots = g.boolean("run_plots", True)
     out = ctx.out(g, "compare")
 
-    def run(progress: bool) -> list[dict[str, Any]]:
+    def run(progress: ProgressMode) -> list[dict[str, Any]]:
         return run_comparison(
             overridden, names, out, perception=perception, run_plots=plots, progress=progress,
-            title=f"{ctx.pipeline}: job {ctx.index}",
+            title=f"{ctx.pipeline}: job {ctx.index}", resume=ctx.resume, **ctx.executor,
         )  # fmt: skip
 
     return Job("compare", out, run)
@@ -171,10 +183,8 @@ def _simulate_job(g: Fields, ctx: JobContext) -> Job:
     scenario = _overridden(g, "scenario", scenario, perception)
     out = ctx.out(g, scenario.name)
 
-    def run(progress: bool) -> list[dict[str, Any]]:
-        result = simulate(scenario, planner, perception, progress=progress)
-        write_run(result, out)
-        return [result.summary]
+    def run(progress: ProgressMode) -> list[dict[str, Any]]:
+        return [run_one(scenario, planner, perception, out, progress=progress, resume=ctx.resume)]
 
     return Job("simulate", out, run)
 
@@ -186,7 +196,7 @@ def _sequence_job(g: Fields, ctx: JobContext) -> Job:
     values["out"] = str(ctx.out(g, "sequence"))
     job = g.convert("path", partial(sequence_job, values, base_dir=ctx.base_dir))
 
-    def run(progress: bool) -> list[dict[str, Any]]:
+    def run(progress: ProgressMode) -> list[dict[str, Any]]:
         summary = job.run(progress=progress, report=print).summary
         modes = ", ".join(f"{n} {m}" for m, n in summary["modes"].items() if n)
         print(f"{summary['frames']} frames: {modes}")
@@ -195,18 +205,74 @@ def _sequence_job(g: Fields, ctx: JobContext) -> Job:
     return Job("sequence", job.out, run)
 
 
+def _accuracy_job(g: Fields, ctx: JobContext) -> Job:
+    from .accuracy import AccuracyJob, closed_loop_from_fields, make_source, sweep_from_fields
+    from .reference import TSDFConfig
+
+    spec = g.raw("source")
+    sequence = ctx.base_dir / str(spec)
+    tsdf = g.convert(
+        "voxel_size",
+        lambda: TSDFConfig(
+            voxel_size=g.number("voxel_size", 0.02), max_depth=g.number("max_depth", 5.0)
+        ),
+    )
+    reference = g.string("reference", None, choices=("exact", "tsdf"))
+    every = g.number("every", 5, integer=True, minimum=1)
+    planner = g.string("planner", None, choices=("vcone", "vcone-modified"))
+    scenario = None
+    if isinstance(spec, str) and sequence.is_dir():
+        source = g.convert("source", lambda: make_source(sequence, reference, tsdf=tsdf))
+    else:
+        scenario = _overridden(g, "source", _scenario(g, "source", spec, ctx.base_dir), "depth")
+        source = g.convert(
+            "source",
+            lambda: make_source(scenario, reference, every=every, planner=planner, tsdf=tsdf),
+        )
+    sweep = sweep_from_fields(g)
+    closed = None
+    if g.has("closed_loop"):
+        c = g.section("closed_loop")
+        specs = c.raw("scenarios", [spec] if scenario is not None else None)
+        if not isinstance(specs, list) or not specs:
+            raise c.error("scenarios", "must be a non-empty list of scenarios")
+        flown = [
+            _overridden(g, "closed_loop", _scenario(c, f"scenarios[{i}]", s, ctx.base_dir), "depth")
+            for i, s in enumerate(specs)
+        ]
+        closed = closed_loop_from_fields(c, flown, sweep)
+        c.finish()
+    job = AccuracyJob(source, sweep, ctx.out(g, "accuracy"), closed)
+
+    def run(progress: ProgressMode) -> list[dict[str, Any]]:
+        print(f"wrote {job.run(progress=progress)}")
+        return []
+
+    return Job("accuracy", job.out, run)
+
+
 #: Job types by name: each validates its section and returns a :class:`Job`.
 JOB_TYPES: dict[str, Callable[[Fields, JobContext], Job]] = {
     "compare": _compare_job,
     "simulate": _simulate_job,
     "sequence": _sequence_job,
+    "accuracy": _accuracy_job,
 }
 
 
 def run_pipeline(
-    path: Path, *, out: Path | None = None, progress: bool = False
+    path: Path,
+    *,
+    out: Path | None = None,
+    progress: ProgressMode = False,
+    resume: bool = False,
+    **executor: Any,
 ) -> list[tuple[str, list[dict[str, Any]]]]:
     """Validate the whole pipeline file (every job), then run its jobs in order.
+
+    ``resume`` keeps each job's finished runs (see
+    :func:`~vcnav_perception.compare.run_comparison`); ``executor`` (``workers``, ``backend``,
+    ``address``, ``threads``) runs a ``compare`` job's flights in parallel.
 
     Returns
     -------
@@ -226,7 +292,8 @@ def run_pipeline(
         if kind not in JOB_TYPES:
             raise jf.error(str(kind), f"unknown job type; use one of {', '.join(JOB_TYPES)}")
         g = jf.section(kind, required=True)
-        jobs.append(JOB_TYPES[kind](g, JobContext(name, base, out_dir, len(jobs) + 1)))
+        ctx = JobContext(name, base, out_dir, len(jobs) + 1, resume, executor)
+        jobs.append(JOB_TYPES[kind](g, ctx))
         g.finish()
     f.finish()
     check_output_dir(out_dir, field="--out" if out is not None else "out")

@@ -14,6 +14,7 @@ built-in ``meshes/``).
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ from .cones import VisionCones
 from .config import Fields, read_yaml
 from .errors import InputError, shown
 from .files import check_name
+from .filters import filter_from_config
 from .geometry import rotation_from_euler_deg
 from .kinematics import INTEGRATORS, VehicleLimits
 from .limits import (
@@ -59,7 +61,10 @@ from .registry import Registry, perceptions, planners
 from .resources import builtin_names, resolve
 from .scan import UNKNOWN_POLICIES
 from .selection import ALL_FREE_POLICIES
+from .sensors import sensor_from_config
 from .tracking import SEGMENTATIONS, TrackerConfig
+
+log = logging.getLogger("vcnav")
 
 __all__ = [
     "MOTION_TYPES",
@@ -417,8 +422,19 @@ def _parse_camera(f: Fields) -> CameraConfig:
     max_range = f.number("max_range", default.max_range, exclusive_minimum=min_range)
     noise = f.number("noise_std", default.noise_std, minimum=0.0)
     sampling = f.string("sampling", default.sampling, choices=DEPTH_SAMPLING)
+    sensor = preprocess = None
+    if f.has("sensor"):
+        sensor = sensor_from_config(f.raw("sensor"), file=f.file, field=f.key_path("sensor"))
+        try:
+            sensor.camera_for(camera)  # a lower resolution must divide the image
+        except InputError as exc:
+            raise f.error("sensor", exc.reason) from exc
+    if f.has("preprocess"):
+        preprocess = filter_from_config(
+            f.raw("preprocess"), file=f.file, field=f.key_path("preprocess")
+        )
     f.finish()
-    return CameraConfig(camera, mount, min_range, max_range, noise, sampling)
+    return CameraConfig(camera, mount, min_range, max_range, noise, sampling, sensor, preprocess)
 
 
 def check_prediction(
@@ -542,10 +558,41 @@ def _parse_obstacle(f: Fields, index: int, base_dir: Path, v_obs: float) -> tupl
         raise f.error("motion", f"top speed {motion.max_speed:.3f} m/s exceeds v_obs = {v_obs} m/s")
     f.finish()
     body = f.convert("scale", lambda: body_mesh(mesh, scale))
+    if spec not in PRIMITIVES:
+        _check_mesh_size(f, spec, body, scale)
     obstacle = f.convert(
         "sphere_radius", lambda: Obstacle(name, body, motion, rotation, sphere_radius)
     )
     return obstacle, spec
+
+
+#: Sizes (m, the largest extent of a scaled mesh file) outside this range get a warning:
+#: a mesh file's units are not written in it, and millimetre or centimetre files are common.
+MESH_SIZE_WARN_M: tuple[float, float] = (0.05, 30.0)
+
+
+def _check_mesh_size(f: Fields, spec: str, body: Any, scale: Any) -> None:
+    """Warn (log) when a scaled mesh file is implausibly large or small for a UAV scenario,
+    the usual sign of a file in other units than metres."""
+    size = float(np.max(body.extents))
+    lo, hi = MESH_SIZE_WARN_M
+    if lo <= size <= hi:
+        return
+    where = f"{f.file}: " if f.file is not None else ""
+    hint = (
+        "if the file is in millimetres or centimetres, scale it by 0.001 or 0.01"
+        if size > hi
+        else "if the file is in another unit than metres (inches, feet, km), scale it"
+    )
+    log.warning(
+        "%s%s: %s is %.3g m across at scale %s; %s (scale multiplies the file's units)",
+        where, f.key_path("mesh"), spec, size, _shown_scale(scale), hint,
+    )  # fmt: skip
+
+
+def _shown_scale(scale: Any) -> str:
+    values = np.atleast_1d(np.asarray(scale, dtype=np.float64))
+    return f"{values[0]:g}" if np.all(values == values[0]) else str(values.tolist())
 
 
 def _parse_motion(f: Fields, start: FloatArray) -> MotionModel:
