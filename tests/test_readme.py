@@ -43,6 +43,36 @@ def test_drift_ignores_timings_but_not_results():
     assert drift(old, old + "| b | reached | 0.1 | 1.0 |\n")  # a row more
 
 
+def test_crossing_table_counts_outcomes_and_times_against_no_prediction():
+    from vcnav_perception.readme import crossing_table
+
+    def run(scenario, planner, prediction, outcome, clearance, t):
+        return {
+            "scenario": scenario, "planner": planner, "perception": "depth",
+            "prediction": prediction, "outcome": outcome, "reached": outcome == "reached",
+            "collided": outcome == "collided", "min_clearance_m": clearance,
+            "time_to_goal_s": t,
+        }  # fmt: skip
+
+    none = [
+        run("crossing-a", "vcone", "none", "collided", -0.1, 30.0),
+        run("crossing-b", "vcone", "none", "reached", 0.5, 20.0),
+        run("fig08-single", "vcone", "none", "reached", 0.2, 31.0),
+    ]
+    tracked = [
+        run("crossing-a", "vcone", "tracked", "reached", 0.3, 33.0),
+        run("crossing-b", "vcone", "tracked", "reached", 0.6, 21.0),
+        run("fig08-single", "vcone", "tracked", "reached", 0.25, 31.0),
+    ]
+    table = crossing_table([("none", none), ("tracked", tracked)])
+    rows = {line.split(" | ")[2]: line for line in table.splitlines() if "| vcone |" in line}
+    assert "| 1/2 | −0.100 / 0.200 | 25.0 | - | 1/1 |" in rows["none"]
+    # time against none: crossing-a +10 % and crossing-b +5 %, both reached in both runs
+    assert "| 2/2 | 0.300 / 0.450 | 27.0 | +7.5 % / +10.0 % (2) | 1/1 |" in rows["tracked"]
+    assert "| fig08-single | R 0.200 | R 0.250 |" in table
+    assert "Reached without collision by no planner: none." in table
+
+
 def test_every_generated_block_is_in_readme():
     from vcnav_perception.readme import BLOCKS, read_blocks
 

@@ -59,7 +59,9 @@ class Block:
 
     name: str
     command: str
-    make: Callable[[Path], str]
+    #: ``make(work, workers)``: ``workers`` processes may fly a pipeline's runs in parallel
+    #: (the runs and so the block are the same whatever the count).
+    make: Callable[[Path, int], str]
     #: False for blocks of timings only, which ``--check`` cannot compare.
     compared: bool = True
 
@@ -73,7 +75,7 @@ def machine_line() -> str:
 
 
 # ----------------------------------------------------------------------------- makers
-def _demo(work: Path) -> str:
+def _demo(work: Path, workers: int = 1) -> str:
     import contextlib
     import io
     import time
@@ -91,7 +93,7 @@ def _demo(work: Path) -> str:
     )
 
 
-def _paper(work: Path) -> str:
+def _paper(work: Path, workers: int = 1) -> str:
     import contextlib
     import io
 
@@ -99,7 +101,9 @@ def _paper(work: Path) -> str:
     from .resources import resolve
 
     with contextlib.redirect_stdout(io.StringIO()):
-        jobs = run_pipeline(resolve("pipeline", "paper_figures"), out=work / "paper")
+        jobs = run_pipeline(
+            resolve("pipeline", "paper_figures"), out=work / "paper", workers=workers
+        )
     return paper_table(jobs)
 
 
@@ -148,7 +152,7 @@ def paper_table(jobs: Sequence[tuple[str, list[dict[str, Any]]]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _crossing(work: Path) -> str:
+def _crossing(work: Path, workers: int = 1) -> str:
     import contextlib
     import io
 
@@ -156,7 +160,7 @@ def _crossing(work: Path) -> str:
     from .resources import resolve
 
     with contextlib.redirect_stdout(io.StringIO()):
-        jobs = run_pipeline(resolve("pipeline", "crossing"), out=work / "crossing")
+        jobs = run_pipeline(resolve("pipeline", "crossing"), out=work / "crossing", workers=workers)
     return crossing_table(jobs)
 
 
@@ -204,13 +208,14 @@ def _versus(runs: Sequence[dict[str, Any]], base: dict[str, dict[str, Any]]) -> 
 
 
 def crossing_table(jobs: Sequence[tuple[str, list[dict[str, Any]]]]) -> str:
-    """The crossing pipeline's one table: per planner, perception and prediction, on the
-    crossing family and on the built-in scenarios, reached without collision out of N, the
-    minimum clearance (worst and median over the runs), the median time to goal and the time
-    to goal against ``prediction: none`` of the same planner (median and largest change,
-    over the scenarios where both reached the goal, their count in brackets); then each
-    built-in scenario's outcome and minimum clearance. Built-in scenarios that break an
-    assumption of the paper (:meth:`Scenario.assumption_violations`) are marked."""
+    """The crossing pipeline's two tables. First, per planner, perception and prediction, on
+    the crossing family and on the built-in scenarios: reached without collision out of N,
+    the minimum clearance (worst and median over the runs), the median time to goal, and the
+    time to goal against ``prediction: none`` of the same planner (median and largest
+    change over the scenarios where both reached the goal, their count in brackets). Then
+    each built-in scenario's outcome and minimum clearance per planner and prediction;
+    built-in scenarios that break an assumption of the paper
+    (:meth:`Scenario.assumption_violations`) are marked."""
     from .resources import builtin_names, resolve
     from .scenario import load_scenario
 
@@ -232,30 +237,42 @@ def crossing_table(jobs: Sequence[tuple[str, list[dict[str, Any]]]]) -> str:
         "crossing: time to goal median [s]", "crossing: time vs none median / max (n)",
         "built-in: reached w/o collision", "built-in: min clearance worst / median [m]",
         "built-in: time vs none median / max (n)",
-        *(f"{n}{' †' if broken[n] else ''}" for n in builtins),
     ]  # fmt: skip
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for (planner, perception, prediction), runs in groups.items():
         family = [r for r in runs if r["scenario"].startswith(CROSSING_PREFIX)]
-        others = {r["scenario"]: r for r in runs if not r["scenario"].startswith(CROSSING_PREFIX)}
-        base = {r["scenario"]: r for r in groups.get((planner, perception, "none"), [])}
-        if prediction == "none":
-            base = {}
+        others = [r for r in runs if not r["scenario"].startswith(CROSSING_PREFIX)]
+        base = {}
+        if prediction != "none":
+            base = {r["scenario"]: r for r in groups.get((planner, perception, "none"), [])}
         row = [
             planner, perception, prediction,
             _share(family), _clearances(family), _times(family), _versus(family, base),
-            _share(list(others.values())), _clearances(list(others.values())),
-            _versus(list(others.values()), base),
+            _share(others), _clearances(others), _versus(others, base),
         ]  # fmt: skip
-        for name in builtins:
-            run = others.get(name)
+        lines.append("| " + " | ".join(row) + " |")
+    lines += [
+        "",
+        "Built-in scenarios (outcome and minimum clearance in metres; "
+        "columns: planner, prediction):",
+        "",
+    ]
+    keys = list(groups)
+    lines += [
+        "| scenario | " + " | ".join(f"{p}, {pr}" for p, _, pr in keys) + " |",
+        "|---|" + "---|" * len(keys),
+    ]
+    for name in builtins:
+        row = []
+        for key in keys:
+            run = next((r for r in groups[key] if r["scenario"] == name), None)
             if run is None:
                 row.append("-")
                 continue
             c = run["min_clearance_m"]
             value = "-" if c is None else f"{c:.3f}".replace("-", "−")
             row.append(f"{letters[run['outcome']]} {value}")
-        lines.append("| " + " | ".join(row) + " |")
+        lines.append(f"| {name}{' †' if broken[name] else ''} | " + " | ".join(row) + " |")
     notes = [f"{n}: {'; '.join(v)}" for n, v in broken.items() if v]
     if notes:
         lines += ["", "† breaks an assumption of the paper: " + " — ".join(notes) + "."]
@@ -272,7 +289,7 @@ def crossing_table(jobs: Sequence[tuple[str, list[dict[str, Any]]]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _bench(work: Path) -> str:
+def _bench(work: Path, workers: int = 1) -> str:
     from .bench import format_bench, run_step_bench
 
     rows = run_step_bench(20, 0)
@@ -285,7 +302,7 @@ MONTECARLO_ARGS = (
 )
 
 
-def _montecarlo(work: Path) -> str:
+def _montecarlo(work: Path, workers: int = 1) -> str:
     import time
 
     from .montecarlo import run_montecarlo
@@ -311,7 +328,7 @@ def _montecarlo(work: Path) -> str:
     )
 
 
-def _scaling(work: Path) -> str:
+def _scaling(work: Path, workers: int = 1) -> str:
     from .bench_scaling import format_scaling, run_scaling_bench
 
     return format_scaling(run_scaling_bench()) + f"\n{machine_line()}\n"
@@ -332,7 +349,7 @@ ACCURACY_ROWS: tuple[tuple[str, float | None, str], ...] = (
 )
 
 
-def _accuracy(work: Path) -> str:
+def _accuracy(work: Path, workers: int = 1) -> str:
     import contextlib
     import io
     import time
@@ -432,19 +449,19 @@ def drift(old: str, new: str) -> list[str]:
     return problems
 
 
-def _run(names: Sequence[str]) -> dict[str, str]:
+def _run(names: Sequence[str], workers: int = 1) -> dict[str, str]:
     unknown = [n for n in names if n not in BLOCKS]
     if unknown:
         raise SystemExit(f"unknown block(s) {unknown}; known: {', '.join(BLOCKS)}")
     with tempfile.TemporaryDirectory(prefix="vcnav-readme-") as work:
-        return {name: BLOCKS[name].make(Path(work)) for name in names}
+        return {name: BLOCKS[name].make(Path(work), workers) for name in names}
 
 
-def update(readme: Path, names: Sequence[str]) -> None:
+def update(readme: Path, names: Sequence[str], workers: int = 1) -> None:
     """Regenerate the blocks ``names`` and write them into ``readme``."""
     from .files import atomic_write_text
 
-    made = _run(names)
+    made = _run(names, workers)
     text = readme.read_text(encoding="utf-8")
 
     def replace(m: re.Match[str]) -> str:
@@ -457,13 +474,13 @@ def update(readme: Path, names: Sequence[str]) -> None:
     atomic_write_text(readme, _BLOCK.sub(replace, text))
 
 
-def check(readme: Path, names: Sequence[str]) -> dict[str, list[str]]:
+def check(readme: Path, names: Sequence[str], workers: int = 1) -> dict[str, list[str]]:
     """Regenerate the blocks ``names`` and return their drift from ``readme`` (empty: none)."""
     blocks = read_blocks(readme.read_text(encoding="utf-8"))
     uncompared = [n for n in names if n in BLOCKS and not BLOCKS[n].compared]
     if uncompared:
         raise SystemExit(f"block(s) {', '.join(uncompared)} hold timings only; nothing to check")
-    made = _run(names)
+    made = _run(names, workers)
     return {
         name: drift(blocks[name], text) if name in blocks else ["not in README"]
         for name, text in made.items()
@@ -477,11 +494,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     action.add_argument("--check", action="store_true", help="report drift (exit 1 if any)")
     parser.add_argument("blocks", nargs="+", help=f"blocks: {', '.join(BLOCKS)}")
     parser.add_argument("--readme", type=Path, default=Path("README.md"))
+    parser.add_argument(
+        "--workers", type=int, default=1,
+        help="processes flying a pipeline's runs (paper, crossing; the same results)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     if args.update:
-        update(args.readme, args.blocks)
+        update(args.readme, args.blocks, args.workers)
         return 0
-    problems = check(args.readme, args.blocks)
+    problems = check(args.readme, args.blocks, args.workers)
     for name, lines in problems.items():
         for line in lines:
             print(f"{name}: {line}", file=sys.stderr)
