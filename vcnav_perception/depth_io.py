@@ -14,6 +14,15 @@ On disk
     and ``+inf`` as ``0``. Float images (32-bit TIFF, ...) are metres unless a scale is
     given; a ``0`` in them follows the same policy.
 
+In memory, undecoded
+    A 16-bit image can also stay integers: :class:`RawDepth` holds the raw values with the
+    :class:`DepthTable` that gives the metres of every one of the 65536 (the scale, the
+    zero policy and a reader's other rules, tabulated once per sequence). Converting the
+    whole image (:meth:`RawDepth.metres`) or a few pixels (:meth:`RawDepth.at`) reads the
+    same table, so both give the same numbers; what is unknown is counted on the integers
+    (:meth:`RawDepth.known_count`). A frame's scan at ``rho = 0`` reads only the
+    boundaries' pixels, so most of a frame never needs converting.
+
 Errors are :class:`~vcnav_perception.errors.InputError` naming the file.
 """
 
@@ -22,6 +31,8 @@ from __future__ import annotations
 import os
 import re
 import struct
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +48,8 @@ __all__ = [
     "SCALE_RANGE",
     "UINT16_MAX",
     "ZERO_POLICIES",
+    "DepthTable",
+    "RawDepth",
     "check_zero_policy",
     "decode_image",
     "depth_from_raw",
@@ -209,6 +222,97 @@ def depth_from_raw(
         raise InputError(f"holds negative depths (min {float(np.nanmin(metres))})", file=file)
     np.copyto(metres, fill, where=metres == 0)
     return metres
+
+
+@dataclass(frozen=True, eq=False)
+class DepthTable:
+    """The metres of every 16-bit raw value under one decoding.
+
+    Attributes
+    ----------
+    metres : (65536,) float32
+        ``metres[raw]``: z-depth, m; ``NaN`` unknown, ``+inf`` no return.
+    unknown_runs : (R, 2) int
+        The raw values whose depth is unknown, as inclusive runs ``[first, last]``
+        (derived; a handful: ``0``, the values below a minimum depth, a hole marker).
+    """
+
+    metres: NDArray[np.float32]
+    unknown_runs: NDArray[np.intp] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.metres.shape != (UINT16_MAX + 1,) or self.metres.dtype != np.float32:
+            raise InputError(
+                f"a depth table is (65536,) float32, got {self.metres.dtype} {self.metres.shape}"
+            )
+        unknown = np.concatenate([[False], np.isnan(self.metres), [False]])
+        edges = np.flatnonzero(np.diff(unknown.astype(np.int8)))
+        object.__setattr__(self, "unknown_runs", edges.reshape(-1, 2) - [0, 1])
+
+    @classmethod
+    def of(cls, convert: Callable[[NDArray[np.uint16]], NDArray[np.float32]]) -> DepthTable:
+        """The table of a whole-image conversion ``convert`` ((H, W) uint16 -> (H, W)
+        float32 m), applied once to an image that holds every raw value."""
+        every = np.arange(UINT16_MAX + 1, dtype=np.uint16).reshape(256, 256)
+        return cls(np.ascontiguousarray(convert(every), dtype=np.float32).ravel())
+
+    def unknown_count(self, values: NDArray[np.uint16]) -> int:
+        """How many of ``values`` (any shape, uint16) have an unknown depth: counted on
+        the integers, as ``#(v <= last) - #(v < first)`` per run of :attr:`unknown_runs`
+        (one comparison each; ``#(v <= 0)`` from the non-zero count)."""
+
+        def at_most(x: int) -> int:
+            if x < 0:
+                return 0
+            if x == 0:
+                return int(values.size - np.count_nonzero(values))
+            if x >= UINT16_MAX:
+                return int(values.size)
+            return int(np.count_nonzero(values <= np.uint16(x)))
+
+        return sum(
+            at_most(int(last)) - at_most(int(first) - 1) for first, last in self.unknown_runs
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class RawDepth:
+    """A 16-bit depth image kept as integers, with the table that turns them into metres
+    (see the module docstring).
+
+    Attributes
+    ----------
+    values : (H, W) uint16
+        The raw image as decoded (C-contiguous: pixel ``(u, v)`` is ``values.flat[v W + u]``).
+    table : DepthTable
+    """
+
+    values: NDArray[np.uint16]
+    table: DepthTable
+
+    def __post_init__(self) -> None:
+        if self.values.ndim != 2 or self.values.dtype != np.uint16:
+            raise InputError(
+                f"raw depth is an (H, W) uint16 image, got {self.values.dtype} {self.values.shape}"
+            )
+        object.__setattr__(self, "values", np.ascontiguousarray(self.values))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (int(self.values.shape[0]), int(self.values.shape[1]))
+
+    def metres(self) -> NDArray[np.float32]:
+        """(H, W) float32: the whole image in metres."""
+        return np.take(self.table.metres, self.values)
+
+    def at(self, index: NDArray[np.intp]) -> NDArray[np.float32]:
+        """Metres at the pixels of flat ``index`` (any shape, ``v W + u``): exactly
+        ``metres().flat[index]``, without converting the rest."""
+        return self.table.metres.take(self.values.take(index))
+
+    def known_count(self) -> int:
+        """Pixels whose depth is not unknown (``NaN``), counted on the integers."""
+        return int(self.values.size) - self.table.unknown_count(self.values)
 
 
 def read_depth(

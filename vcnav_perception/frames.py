@@ -9,18 +9,53 @@ on either.
 Conventions (DESIGN.md): ``depth`` is z-depth in metres, float32, ``+inf`` where nothing was
 hit within range (no return), ``NaN`` where the pixel is invalid; ``T_world_cam`` maps camera
 points into the world (``X_w = R X_c + t``), OpenCV camera axes.
+
+Frames of 16-bit recordings
+    A sequence reader makes its 16-bit frames with :meth:`DepthFrame.from_raw`: the frame
+    keeps the integers (:attr:`DepthFrame.raw`, a :class:`~vcnav_perception.depth_io.
+    RawDepth`) and converts them to metres on the first access to ``depth`` (then keeps
+    them). Code that only needs a few pixels (the scan at ``rho = 0``, the count of valid
+    pixels) reads ``raw`` and never converts the whole image; ``depth`` is the same either
+    way. :func:`dataclasses.replace` of such a frame gives a frame holding ``depth`` only.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any, overload
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .camera import PinholeCamera
+from .depth_io import RawDepth
 
 __all__ = ["DepthFrame"]
+
+DepthImage = NDArray[np.float32]
+
+
+class _Depth:
+    """:attr:`DepthFrame.depth`: the image the frame was made with, or the conversion of
+    its :attr:`~DepthFrame.raw` integers, made on first access and kept. (A descriptor
+    field of the dataclass: ``__init__`` stores through :meth:`__set__`; it has no
+    default, as ``__get__`` on the class raises ``AttributeError``.)"""
+
+    @overload
+    def __get__(self, frame: None, owner: Any) -> _Depth: ...
+    @overload
+    def __get__(self, frame: DepthFrame, owner: Any) -> DepthImage | None: ...
+    def __get__(self, frame: DepthFrame | None, owner: Any = None) -> Any:
+        if frame is None:
+            raise AttributeError("depth")
+        stored = frame.__dict__
+        if "_depth" not in stored:  # made from raw, not converted yet
+            raw = stored.get("raw")
+            stored["_depth"] = None if raw is None else raw.metres()
+        return stored["_depth"]
+
+    def __set__(self, frame: DepthFrame, value: DepthImage | None) -> None:
+        frame.__dict__["_depth"] = value
 
 
 @dataclass(frozen=True, eq=False)
@@ -31,7 +66,8 @@ class DepthFrame:
     ----------
     depth : (H, W) float32 or None
         Z-depth, m: ``+inf`` no return, ``NaN`` invalid. ``None`` when the frame could not be
-        read (``error`` says why).
+        read (``error`` says why). Of a frame made :meth:`from_raw`, converted on first
+        access.
     camera : PinholeCamera
         The intrinsics the image was taken with (``camera.shape == depth.shape``).
     T_world_cam : (4, 4) float or None
@@ -44,17 +80,38 @@ class DepthFrame:
         Where it came from (a file path, a bag topic), for messages.
     error : str or None
         Why the frame is unusable (truncated file, wrong size, ...); ``None`` when it is fine.
+    raw : RawDepth or None
+        The 16-bit integers ``depth`` is converted from (:meth:`from_raw`); ``None`` for a
+        frame made from metres.
     """
 
-    depth: NDArray[np.float32] | None
-    camera: PinholeCamera
+    depth: _Depth = _Depth()  # a descriptor field without a default (see _Depth) ...
+    camera: PinholeCamera  # type: ignore[misc]  # ... which mypy takes for one
     T_world_cam: NDArray[np.float64] | None = None
     timestamp: float | None = None
     index: int = 0
     source: str | None = None
     error: str | None = None
+    raw: RawDepth | None = field(default=None, init=False, repr=False)
+
+    @classmethod
+    def from_raw(
+        cls,
+        raw: RawDepth,
+        camera: PinholeCamera,
+        T_world_cam: NDArray[np.float64] | None = None,
+        timestamp: float | None = None,
+        index: int = 0,
+        source: str | None = None,
+    ) -> DepthFrame:
+        """A frame that keeps 16-bit integers and converts them to ``depth`` on first
+        access (see the module docstring)."""
+        frame = cls(None, camera, T_world_cam, timestamp, index, source)
+        del frame.__dict__["_depth"]
+        object.__setattr__(frame, "raw", raw)
+        return frame
 
     @property
     def valid(self) -> bool:
-        """True when the frame holds an image (``error is None``)."""
-        return self.error is None and self.depth is not None
+        """True when the frame holds an image (``error is None``); never converts ``raw``."""
+        return self.error is None and (self.raw is not None or self.depth is not None)

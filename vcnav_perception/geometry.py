@@ -78,7 +78,8 @@ def rotation_to_quaternion(rotation: ArrayLike) -> FloatArray:
 
 
 def quaternion_to_rotation(q: ArrayLike) -> FloatArray:
-    """Rotation matrix of a quaternion ``(qx, qy, qz, qw)`` (normalised first)."""
+    """Rotation matrix (3, 3) of a quaternion ``(qx, qy, qz, qw)`` (normalised first); of
+    (T, 4) quaternions, (T, 3, 3)."""
     return Rotation.from_quat(np.asarray(q, dtype=np.float64)).as_matrix()
 
 

@@ -11,13 +11,14 @@ found by name through :data:`vcnav_perception.registry.perceptions`.
 
 from .arcs import blocked_by_points
 from .base import Perception
-from .depth import DepthPerception, scan_depth
+from .depth import DepthPerception, DepthScanner, scan_depth
 from .rays import RAY_METHODS, RayPerception
 from .spheres import SpherePerception
 
 __all__ = [
     "RAY_METHODS",
     "DepthPerception",
+    "DepthScanner",
     "Perception",
     "RayPerception",
     "SpherePerception",

@@ -69,6 +69,7 @@ Frames
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -83,7 +84,7 @@ from ..camera import (
 )
 from ..cones import ConeFrame, VisionCones, cone_frame
 from ..constants import tol
-from ..depth_io import depth_from_raw
+from ..depth_io import DepthTable, RawDepth, depth_from_raw
 from ..errors import InputError
 from ..filters import DepthFilter
 from ..frames import DepthFrame
@@ -96,7 +97,7 @@ from ..sensors import AxialNoise, SensorChain, SensorModel
 from .arcs import points_blocked
 from .tiles import open_tiles, pixel_tiles
 
-__all__ = ["DepthPerception", "scan_depth"]
+__all__ = ["DepthPerception", "DepthScanner", "scan_depth"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -166,41 +167,180 @@ def _clean(z: NDArray[Any], min_range: float, max_range: float) -> FloatArray:
     return z
 
 
-def _sample(
-    z: NDArray[Any],
-    uv: FloatArray,
-    sampling: str,
-    min_range: float,
-    max_range: float,
-) -> FloatArray:
-    """Depth at sub-pixel positions ``uv`` (K, 2) on the image : (K,) float64 (see module doc)."""
-    h, w = z.shape
-    u, v = uv[:, 0], uv[:, 1]
-    iu = np.clip(np.floor(u + 0.5).astype(np.intp), 0, w - 1)
-    iv = np.clip(np.floor(v + 0.5).astype(np.intp), 0, h - 1)
-    out = _clean(z[iv, iu], min_range, max_range)
-    if sampling == "bilinear" and len(u):
+@dataclass(frozen=True, eq=False)
+class _BoundaryPixels:
+    """Where every cone boundary's own sample is read in the images of one camera (the
+    projection and the ``sampling`` of the module docstring), for one cone frame: found
+    once, it reads any number of frames.
+
+    Attributes
+    ----------
+    dz : (N * M,) float
+        ``d_z`` of each boundary direction.
+    in_view : (N * M,) bool
+        Boundaries in front of the camera whose pixel is on the image.
+    rows, cols : (P, K) int
+        The pixels read for the ``K`` boundaries in view: the nearest (``P = 1``), then
+        (``bilinear``, ``P = 5``) the 4 around the sample (clipped into the image).
+    index : (P, K) int
+        The same as flat indices ``rows W + cols``.
+    fu, fv : (K,) float
+        Bilinear weights, the sample's offset from the top-left of the 4.
+    inside : (K,) bool
+        All 4 lie on the image (bilinear is possible).
+    """
+
+    dz: FloatArray
+    in_view: BoolArray
+    rows: NDArray[np.intp]
+    cols: NDArray[np.intp]
+    index: NDArray[np.intp]
+    fu: FloatArray
+    fv: FloatArray
+    inside: BoolArray
+
+    @classmethod
+    def of(
+        cls, camera: PinholeCamera, cones: VisionCones, frame: ConeFrame, sampling: str
+    ) -> _BoundaryPixels:
+        """The boundaries' pixels of ``cones`` in the camera-frame cone ``frame``."""
+        uv, dz = camera.project(cones.directions(frame).reshape(-1, 3))
+        in_view = (dz > tol.zero) & camera.contains(uv)
+        h, w = camera.shape
+        u, v = uv[in_view, 0], uv[in_view, 1]
+        rows = np.clip(np.floor(v + 0.5).astype(np.intp), 0, h - 1)[None]
+        cols = np.clip(np.floor(u + 0.5).astype(np.intp), 0, w - 1)[None]
         u0, v0 = np.floor(u), np.floor(v)
         fu, fv = u - u0, v - v0
         inside = (u0 >= 0) & (u0 + 1 <= w - 1) & (v0 >= 0) & (v0 + 1 <= h - 1)
-        if np.any(inside):
+        if sampling == "bilinear" and np.any(inside):
             # indices clipped into the image; only the ``inside`` ones are used
             iu0 = np.clip(u0, 0, max(w - 2, 0)).astype(np.intp)
             iv0 = np.clip(v0, 0, max(h - 2, 0)).astype(np.intp)
             iu1, iv1 = np.minimum(iu0 + 1, w - 1), np.minimum(iv0 + 1, h - 1)
-            corners = np.stack([z[iv0, iu0], z[iv0, iu1], z[iv1, iu0], z[iv1, iu1]])
-            inv = 1.0 / _clean(corners, min_range, max_range)  # nan stays nan, inf -> 0
-            ok = inside & np.all(np.isfinite(inv) & (inv > 0.0), axis=0)
+            rows = np.concatenate([rows, np.stack([iv0, iv0, iv1, iv1])])
+            cols = np.concatenate([cols, np.stack([iu0, iu1, iu0, iu1])])
+        return cls(dz, in_view, rows, cols, rows * w + cols, fu, fv, inside)
+
+    def sample(self, z: NDArray[Any] | RawDepth, min_range: float, max_range: float) -> FloatArray:
+        """Each boundary's own sample of the image ``z`` (see the module docstring) : (N *
+        M,) float64 z-depth, m; ``NaN`` unknown (and off the view), ``+inf`` no hit."""
+        # 16-bit integers are converted at these pixels only (RawDepth.at: the same numbers)
+        read = z.at(self.index) if isinstance(z, RawDepth) else z[self.rows, self.cols]
+        values = _clean(read, min_range, max_range)
+        out = values[0]
+        if len(values) == 5:
+            inv = 1.0 / values[1:]  # nan stays nan, inf -> 0
+            ok = self.inside & np.all(np.isfinite(inv) & (inv > 0.0), axis=0)
+            fu, fv = self.fu, self.fv
             top = inv[0] * (1.0 - fu) + inv[1] * fu
             bottom = inv[2] * (1.0 - fu) + inv[3] * fu
             with np.errstate(divide="ignore", invalid="ignore"):
                 interp = 1.0 / (top * (1.0 - fv) + bottom * fv)
             out = np.where(ok, interp, out)
-    return out
+        z_b = np.full(self.dz.shape, np.nan)
+        z_b[self.in_view] = out
+        return z_b
+
+
+@dataclass(frozen=True, eq=False)
+class _RawReach:
+    """Which 16-bit values put a pixel's measured point in reach (range ``<= reach`` m,
+    z-depth within the limits), for one camera, depth table, reach and limits: the same
+    pixels as the test in metres, found on the integers.
+
+    For ``raw >= 1`` the table's finite depths grow with ``raw`` (``raw / scale``), and a
+    pixel's range ``z |r_c|`` with its depth, so the values in reach are ``first .. last``
+    of the pixel (minus the table's unknown values among them, which the caller drops).
+
+    Attributes
+    ----------
+    first : int
+        The smallest raw value whose depth is measured within the limits.
+    last : (H, W) uint16
+        Per pixel, the largest raw value in reach (0: none).
+    """
+
+    first: int
+    last: NDArray[np.uint16]
+
+    @classmethod
+    def of(
+        cls,
+        table: DepthTable,
+        norms: FloatArray,
+        reach: float,
+        min_range: float,
+        max_range: float,
+    ) -> _RawReach | None:
+        """``None`` when the table's finite depths do not grow with the raw value (then
+        the test is done in metres)."""
+        z = table.metres  # float32, compared as the test in metres compares the image
+        measured = ((z >= min_range) if min_range > 0.0 else (z > 0.0)) & np.isfinite(z)
+        if np.isfinite(max_range):
+            measured &= z <= max_range
+        raws = np.flatnonzero(measured)
+        values = z[raws].astype(np.float64)
+        if raws.size == 0 or raws[0] == 0 or np.any(np.diff(values) < 0.0):
+            return None
+        # count of values with value * norm <= reach per pixel, found by bisection on
+        # reach / norm, then moved (monotone) until the product itself agrees
+        count = np.searchsorted(values, (reach / norms).ravel(), side="right")
+        flat = norms.ravel()
+        while True:
+            more = (count < raws.size) & (values[np.minimum(count, raws.size - 1)] * flat <= reach)
+            count += more
+            fewer = (count > 0) & ~(values[np.maximum(count - 1, 0)] * flat <= reach)
+            count -= fewer
+            if not (np.any(more) or np.any(fewer)):
+                break
+        last = np.where(count > 0, raws[np.maximum(count - 1, 0)], 0)
+        return cls(int(raws[0]), last.astype(np.uint16).reshape(norms.shape))
+
+
+def _in_reach(
+    z: NDArray[Any] | RawDepth,
+    camera: PinholeCamera,
+    reach: float,
+    min_range: float,
+    max_range: float,
+    cache: dict[Any, _RawReach | None] | None,
+) -> tuple[BoolArray, NDArray[np.intp], FloatArray]:
+    """The pixels whose measured point lies within ``reach`` m of the apex (z-depth within
+    the limits): (H, W) bool, their flat indices and their ranges (m). 16-bit integers are
+    compared with per-pixel raw thresholds (:class:`_RawReach`, kept in ``cache``) and
+    converted at those pixels only; the result is the same as in metres."""
+    norms = camera.pixel_ray_norms
+    if isinstance(z, RawDepth):
+        key = (z.table, reach, min_range, max_range)
+        if cache is not None and key not in cache:
+            if len(cache) >= 8:  # a scanner moved on to other tables or reaches
+                cache.clear()
+            cache[key] = _RawReach.of(z.table, norms, reach, min_range, max_range)
+        thresholds = None if cache is None else cache[key]
+        if thresholds is None:
+            z = z.metres()
+        else:
+            raw = z.values
+            near = (raw >= thresholds.first) & (raw <= thresholds.last)
+            idx = np.flatnonzero(near)
+            depth = z.table.metres.take(raw.take(idx))
+            unknown = np.isnan(depth)  # unknown values between first and last
+            if np.any(unknown):
+                near.flat[idx[unknown]] = False
+                idx, depth = idx[~unknown], depth[~unknown]
+            return near, idx, depth * norms.take(idx)
+    r = z * norms  # range of each pixel (inf, nan propagate)
+    near = r <= reach
+    near &= (z >= min_range) if min_range > 0.0 else (z > 0.0)
+    if np.isfinite(max_range):
+        near &= z <= max_range
+    idx = np.flatnonzero(near)
+    return near, idx, r.ravel()[idx]
 
 
 def _pixels_blocked(
-    z: NDArray[Any],
+    z: NDArray[Any] | RawDepth,
     camera: PinholeCamera,
     cones: VisionCones,
     which: BoolArray,
@@ -209,6 +349,7 @@ def _pixels_blocked(
     rho: float,
     min_range: float,
     max_range: float,
+    cache: dict[Any, _RawReach | None] | None = None,
 ) -> BoolArray:
     """The rho-neighbourhood test of cones ``which`` (N,) bool over every valid pixel of a
     z-depth image : (which.sum(), M) bool; ``already`` (which.sum(), M) are the boundaries
@@ -217,38 +358,34 @@ def _pixels_blocked(
     Exact for every pixel. When many pixels are in reach, the work is cut without changing
     the answer: first the exact test on every 4th row and column (most blocking is found
     there), then only the pixels of the tiles (:func:`.tiles.pixel_tiles`) that may still
-    block a boundary left open (:func:`.tiles.open_tiles`).
+    block a boundary left open (:func:`.tiles.open_tiles`). The pixels in reach of 16-bit
+    integers are found on the integers (:func:`_in_reach`).
     """
     half_angles, lengths = cones.half_angles[which], cones.lengths[which]
     m = cones.boundaries
-    r = z * camera.pixel_ray_norms  # range of each pixel (inf, nan propagate)
-    near = r <= lengths.max() + rho
-    near &= (z >= min_range) if min_range > 0.0 else (z > 0.0)
-    if np.isfinite(max_range):
-        near &= z <= max_range
-    idx = np.flatnonzero(near)
+    near, idx, r_idx = _in_reach(z, camera, lengths.max() + rho, min_range, max_range, cache)
     if idx.size == 0:
         return np.zeros((len(lengths), m), dtype=bool)
-    r_flat = r.ravel()
-    if r_flat[idx].min() <= rho:
+    if r_idx.min() <= rho:
         return np.ones((len(lengths), m), dtype=bool)
     units = camera.pixel_directions.reshape(-1, 3)
 
-    def exact(pixels: NDArray[np.intp]) -> BoolArray:
-        return points_blocked(
-            r_flat[pixels], units[pixels] @ frame.matrix, half_angles, lengths, m, rho
-        )
+    def exact(pixels: NDArray[np.intp], ranges: FloatArray) -> BoolArray:
+        return points_blocked(ranges, units[pixels] @ frame.matrix, half_angles, lengths, m, rho)
 
     if idx.size <= _DIRECT_PIXELS:
-        return exact(idx)
-    w = z.shape[1]
+        return exact(idx, r_idx)
+    r_flat = np.full(near.size, np.inf)  # the ranges in reach, inf elsewhere
+    r_flat[idx] = r_idx
+    w = near.shape[1]
     coarse = np.flatnonzero(near[::_STRIDE, ::_STRIDE])
     width = len(range(0, w, _STRIDE))
-    blocked = already | exact((coarse // width) * (_STRIDE * w) + (coarse % width) * _STRIDE)
+    grid = (coarse // width) * (_STRIDE * w) + (coarse % width) * _STRIDE
+    blocked = already | exact(grid, r_flat[grid])
     if np.all(blocked):
         return blocked
     tiles = pixel_tiles(camera)
-    r_near = np.where(near, r, np.inf)
+    r_near = r_flat.reshape(near.shape)
     r_min = np.minimum.reduceat(
         np.minimum.reduceat(r_near, tiles.row_starts, axis=0), tiles.col_starts, axis=1
     ).ravel()
@@ -257,13 +394,13 @@ def _pixels_blocked(
     pixels = pixels[pixels >= 0]
     pixels = pixels[near.ravel()[pixels]]
     if pixels.size:
-        blocked |= exact(pixels)
+        blocked |= exact(pixels, r_flat[pixels])
     return blocked
 
 
 # --------------------------------------------------------------------------- the scan
 def _scan(
-    z: NDArray[Any],
+    z: NDArray[Any] | RawDepth,
     camera: PinholeCamera,
     cones: VisionCones,
     frame: ConeFrame,
@@ -273,25 +410,28 @@ def _scan(
     min_range: float,
     max_range: float,
     ignore: BoolArray | None = None,
+    pixels: _BoundaryPixels | None = None,
+    reach: dict[Any, _RawReach | None] | None = None,
 ) -> ConeScan:
-    """:func:`scan_depth` on checked inputs, in a given camera-frame cone frame."""
+    """:func:`scan_depth` on checked inputs, in a given camera-frame cone frame (``pixels``,
+    when given, are this frame's). 16-bit integers are converted where they are read: the
+    boundaries' pixels, and at ``rho > 0`` the pixels in reach, found on the integers with
+    the thresholds kept in ``reach`` (without it, or with ``ignore``, the whole image)."""
+    if isinstance(z, RawDepth) and (ignore is not None or (rho > 0.0 and reach is None)):
+        z = z.metres()
+    if pixels is None:
+        pixels = _BoundaryPixels.of(camera, cones, frame, sampling)
     n, m = cones.shape
-    directions = cones.directions(frame).reshape(-1, 3)
-    uv, dz = camera.project(directions)
-    in_view = (dz > tol.zero) & camera.contains(uv)
-    z_b = np.full(n * m, np.nan)
-    z_b[in_view] = _sample(z, uv[in_view], sampling, min_range, max_range)
+    dz = pixels.dz
     with np.errstate(invalid="ignore", divide="ignore"):
-        range_m = (z_b / dz).reshape(n, m)
+        range_m = (pixels.sample(z, min_range, max_range) / dz).reshape(n, m)
     known = ~np.isnan(range_m)
     test_range = range_m
-    if ignore is not None and np.any(ignore):
+    if ignore is not None and np.any(ignore) and not isinstance(z, RawDepth):
         # ignored pixels block nothing (a prediction accounts for them) but stay measured
         z = np.where(ignore, np.float32(np.inf), z)
-        z_i = np.full(n * m, np.nan)
-        z_i[in_view] = _sample(z, uv[in_view], sampling, min_range, max_range)
         with np.errstate(invalid="ignore", divide="ignore"):
-            test_range = (z_i / dz).reshape(n, m)
+            test_range = (pixels.sample(z, min_range, max_range) / dz).reshape(n, m)
     lengths = cones.lengths[:, None]
     if rho == 0.0:
         blocked = known & (test_range <= lengths)
@@ -300,14 +440,114 @@ def _scan(
         open_cones = ~np.all(blocked, axis=1)  # only these can still change
         if np.any(open_cones):
             blocked[open_cones] |= _pixels_blocked(
-                z, camera, cones, open_cones, blocked[open_cones], frame, rho, min_range, max_range
-            )
+                z, camera, cones, open_cones, blocked[open_cones], frame, rho, min_range,
+                max_range, reach,
+            )  # fmt: skip
         known |= blocked
     return ConeScan.from_measurements(blocked, range_m, known, frame, unknown)
 
 
+class DepthScanner:
+    """:func:`scan_depth` for the frames of one camera (a recorded sequence): what only
+    the camera, the cones and the heading decide is kept: the cone frame and the pixels
+    each boundary is read at (found again when the heading changes) and, for 16-bit frames
+    at ``clearance > 0``, the raw values that put each pixel in reach (per depth table).
+
+    Parameters
+    ----------
+    camera : PinholeCamera
+        The intrinsics the images are taken with.
+    cones : VisionCones
+    up_cam : (3,) float
+        "Up" in the camera frame for the cone frame (``e1 = a x up``); default image up.
+    sampling : {'bilinear', 'nearest'}
+        How a boundary's own sample is read.
+
+    Raises
+    ------
+    InputError
+        Naming the argument: not a camera, a zero ``up_cam``, a bad ``sampling``.
+    """
+
+    def __init__(
+        self,
+        camera: PinholeCamera,
+        cones: VisionCones,
+        *,
+        up_cam: ArrayLike = (0.0, -1.0, 0.0),
+        sampling: str = "bilinear",
+    ):
+        if not isinstance(camera, PinholeCamera):
+            raise InputError(
+                f"must be a PinholeCamera, got {type(camera).__name__}", field="camera"
+            )
+        if sampling not in DEPTH_SAMPLING:
+            raise InputError(f"must be one of {DEPTH_SAMPLING}, got {sampling!r}", field="sampling")
+        self.camera, self.cones, self.sampling = camera, cones, sampling
+        self.up_cam = unit_vector(up_cam, "up_cam")
+        self._heading: tuple[bytes, ConeFrame, _BoundaryPixels] | None = None
+        self._reach: dict[Any, _RawReach | None] = {}
+
+    def _boundaries(self, heading_cam: ArrayLike) -> tuple[ConeFrame, _BoundaryPixels]:
+        """The cone frame ``cone_frame(heading_cam, up_cam)`` and its boundaries' pixels."""
+        heading = unit_vector(heading_cam, "heading_cam")
+        if heading[2] <= tol.zero:
+            raise InputError(
+                f"must point in front of the camera (z > 0), got "
+                f"{np.asarray(heading_cam).tolist()}",
+                field="heading_cam",
+            )
+        key = heading.tobytes()
+        if self._heading is None or self._heading[0] != key:
+            frame = cone_frame(heading, self.up_cam)
+            pixels = _BoundaryPixels.of(self.camera, self.cones, frame, self.sampling)
+            self._heading = (key, frame, pixels)
+        return self._heading[1], self._heading[2]
+
+    def scan(
+        self,
+        depth: ArrayLike | RawDepth,
+        heading_cam: ArrayLike = (0.0, 0.0, 1.0),
+        clearance: float = 0.25,
+        *,
+        unknown: str = "blocked",
+        min_range: float = 0.0,
+        max_range: float = np.inf,
+        depth_scale: float | None = None,
+        ignore: ArrayLike | None = None,
+    ) -> ConeScan:
+        """The scan of one image (the parameters are :func:`scan_depth`'s)."""
+        camera = self.camera
+        z: NDArray[Any] | RawDepth
+        if isinstance(depth, RawDepth):
+            if depth.shape != camera.shape or depth_scale is not None:
+                raise InputError(
+                    f"a RawDepth must match the camera's (H, W) = {camera.shape} (got "
+                    f"{depth.shape}) and carries its own scale (depth_scale must be None)",
+                    field="depth",
+                )
+            z = depth
+        else:
+            z = _check_depth(depth, camera, depth_scale)
+        frame, pixels = self._boundaries(heading_cam)
+        rho = check_scan_options(clearance, unknown)
+        lo, hi = check_limits(min_range, max_range)
+        mask = None
+        if ignore is not None:
+            mask = np.asarray(ignore)
+            if mask.shape != camera.shape or mask.dtype != np.bool_:
+                raise InputError(
+                    f"must be a bool (H, W) = {camera.shape} mask, got {mask.dtype} {mask.shape}",
+                    field="ignore",
+                )
+        return _scan(
+            z, camera, self.cones, frame, rho, unknown, self.sampling, lo, hi, mask, pixels,
+            self._reach,
+        )  # fmt: skip
+
+
 def scan_depth(
-    depth: ArrayLike,
+    depth: ArrayLike | RawDepth,
     camera: PinholeCamera,
     cones: VisionCones,
     heading_cam: ArrayLike = (0.0, 0.0, 1.0),
@@ -325,10 +565,12 @@ def scan_depth(
 
     Parameters
     ----------
-    depth : (H, W) float32 or float64
+    depth : (H, W) float32 or float64, or RawDepth
         Z-depth in metres, ``H, W = camera.shape``: ``+inf`` no hit, ``NaN`` or ``0``
         invalid; negative values are an error. An integer image (``uint16``) needs
-        ``depth_scale``.
+        ``depth_scale``. A :class:`~vcnav_perception.depth_io.RawDepth` (16-bit integers
+        with their table of metres, as a sequence reader keeps them) gives the scan of its
+        metres; at ``clearance = 0`` only the boundaries' pixels are converted.
     camera : PinholeCamera
         The intrinsics the image was taken with.
     cones : VisionCones
@@ -364,6 +606,10 @@ def scan_depth(
         A ``ValueError`` naming the argument: wrong image shape or dtype, negative depth,
         a zero or backward ``heading_cam``, a bad option.
 
+    See Also
+    --------
+    DepthScanner : the same for many frames of one camera and heading.
+
     Examples
     --------
     >>> cam = PinholeCamera(64, 48, 40.0, 40.0, 31.5, 23.5)
@@ -374,28 +620,13 @@ def scan_depth(
     >>> scan_depth(np.full(cam.shape, np.inf), cam, cones).free.all()
     np.True_
     """
-    if not isinstance(camera, PinholeCamera):
-        raise InputError(f"must be a PinholeCamera, got {type(camera).__name__}", field="camera")
-    z = _check_depth(depth, camera, depth_scale)
-    heading = unit_vector(heading_cam, "heading_cam")
-    if heading[2] <= tol.zero:
-        raise InputError(
-            f"must point in front of the camera (z > 0), got {np.asarray(heading_cam).tolist()}",
-            field="heading_cam",
-        )
-    up = unit_vector(up_cam, "up_cam")
-    rho = _check_options(clearance, unknown, sampling)
-    lo, hi = check_limits(min_range, max_range)
-    mask = None
-    if ignore is not None:
-        mask = np.asarray(ignore)
-        if mask.shape != camera.shape or mask.dtype != np.bool_:
-            raise InputError(
-                f"must be a bool (H, W) = {camera.shape} mask, got {mask.dtype} {mask.shape}",
-                field="ignore",
-            )
-    frame = cone_frame(heading, up)
-    return _scan(z, camera, cones, frame, rho, unknown, sampling, lo, hi, mask)
+    if isinstance(depth, RawDepth) and depth_scale is None and clearance != 0.0:
+        depth = depth.metres()  # one frame: cheaper than finding the integers in reach
+    scanner = DepthScanner(camera, cones, up_cam=up_cam, sampling=sampling)
+    return scanner.scan(
+        depth, heading_cam, clearance, unknown=unknown, min_range=min_range, max_range=max_range,
+        depth_scale=depth_scale, ignore=ignore,
+    )  # fmt: skip
 
 
 # --------------------------------------------------------------------------- the backend

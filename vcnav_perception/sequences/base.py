@@ -26,6 +26,7 @@ Pose association (:class:`PoseTrack`)
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from collections.abc import Callable, Iterator
@@ -39,6 +40,8 @@ from numpy.typing import NDArray
 from ..camera import PinholeCamera
 from ..depth_io import (
     ZERO_POLICIES,
+    DepthTable,
+    RawDepth,
     check_zero_policy,
     decode_image,
     depth_from_raw,
@@ -239,6 +242,24 @@ class Decoding:
 
     def depth(self, raw: NDArray[Any], source: str) -> NDArray[np.float32]:
         """Metres from a decoded raw image; :class:`FrameError` when it cannot be depth."""
+        image = self.decode(raw, source)
+        return image.metres() if isinstance(image, RawDepth) else image
+
+    def decode(self, raw: NDArray[Any], source: str) -> RawDepth | NDArray[np.float32]:
+        """A decoded raw image as depth: a 16-bit image stays integers (a
+        :class:`~vcnav_perception.depth_io.RawDepth` reading :attr:`table`), any other
+        becomes metres; :class:`FrameError` when it cannot be depth."""
+        self._check(raw)
+        if raw.dtype == np.uint16 and self.scale is not None:
+            return RawDepth(raw, self.table)
+        return self._metres(raw)
+
+    @functools.cached_property
+    def table(self) -> DepthTable:
+        """The metres of every 16-bit value (the whole-image conversion, tabulated once)."""
+        return DepthTable.of(self._metres)
+
+    def _check(self, raw: NDArray[Any]) -> None:
         if raw.ndim != 2:
             channels = raw.shape[2] if raw.ndim == 3 else raw.ndim
             raise FrameError(f"has {channels} channels; a depth image has one")
@@ -255,6 +276,10 @@ class Decoding:
             raise FrameError(f"has dtype {raw.dtype}; depth must be unsigned integer or float")
         if self.zero == "unknown" and not np.any(raw):
             raise FrameError("every pixel is 0 (no depth at all)")
+
+    def _metres(self, raw: NDArray[Any]) -> NDArray[np.float32]:
+        """The whole-image conversion of a checked raw image (the definition of
+        :attr:`table`)."""
         try:
             z = depth_from_raw(raw, self.scale, zero=self.zero, invalid=self.invalid_raw)
         except InputError as exc:
@@ -270,16 +295,17 @@ class Decoding:
             np.copyto(z, np.float32(np.nan), where=low)
         return z
 
-    def read_file(self, path: Path) -> NDArray[np.float32]:
-        """Decode one depth file (an image, or ``.npy``/``.npz`` float metres)."""
+    def read_file(self, path: Path) -> RawDepth | NDArray[np.float32]:
+        """Decode one depth file (an image, or ``.npy``/``.npz`` float metres), as
+        :meth:`decode`."""
         suffix = path.suffix.lower()
         if suffix in (".npy", ".npz"):
-            return self.depth(_load_array(path), str(path))
+            return self.decode(_load_array(path), str(path))
         try:
             raw = decode_image(path)
         except InputError as exc:
             raise FrameError(exc.reason) from None
-        return self.depth(raw, str(path))
+        return self.decode(raw, str(path))
 
     def describe(self) -> str:
         scale = "float metres" if self.scale is None else f"depth scale {self.scale:g}"
@@ -374,12 +400,21 @@ class PoseTrack:
     quaternions : (T, 4) float
         Unit ``(qx, qy, qz, qw)``.
     source : str
+    rotations : (T, 3, 3) float
+        The quaternions' rotation matrices (derived, once for the whole track).
     """
 
     times: FloatArray
     positions: FloatArray
     quaternions: FloatArray
     source: str
+    rotations: FloatArray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        rotations = (
+            quaternion_to_rotation(self.quaternions) if self.times.size else np.zeros((0, 3, 3))
+        )
+        object.__setattr__(self, "rotations", rotations)
 
     def at(self, t: float, tolerance: float) -> FloatArray | None:
         """``T_world_cam`` (4, 4) at time ``t``, or ``None`` (see the module docstring)."""
@@ -390,22 +425,22 @@ class PoseTrack:
         before = j - 1 if j > 0 else None
         after = j if j < times.size else None
         if after is not None and times[after] == t:
-            return _pose(self.positions[after], self.quaternions[after])
+            return _pose(self.positions[after], self.rotations[after])
         near = [i for i in (before, after) if i is not None and abs(times[i] - t) <= tolerance]
         if len(near) == 2 and before is not None and after is not None:
             s = (t - times[before]) / (times[after] - times[before])
             p = (1.0 - s) * self.positions[before] + s * self.positions[after]
             q = quaternion_slerp(self.quaternions[before], self.quaternions[after], s)
-            return _pose(p, q)
+            return _pose(p, quaternion_to_rotation(q))
         if near:
             i = min(near, key=lambda k: abs(times[k] - t))
-            return _pose(self.positions[i], self.quaternions[i])
+            return _pose(self.positions[i], self.rotations[i])
         return None
 
 
-def _pose(position: FloatArray, quaternion: FloatArray) -> FloatArray:
+def _pose(position: FloatArray, rotation: FloatArray) -> FloatArray:
     pose = np.eye(4)
-    pose[:3, :3] = quaternion_to_rotation(quaternion)
+    pose[:3, :3] = rotation
     pose[:3, 3] = position
     return pose
 
@@ -477,7 +512,8 @@ def read_pose_file(path: str | Path) -> PoseTrack | PoseList:
     data = np.array([v for _, v in rows])
     data[:, -4:] /= np.linalg.norm(data[:, -4:], axis=1, keepdims=True)
     if data.shape[1] == 7:
-        return PoseList([_pose(v[:3], v[3:]) for v in data], p.name)
+        rotations = quaternion_to_rotation(data[:, 3:])
+        return PoseList([_pose(v[:3], r) for v, r in zip(data, rotations, strict=True)], p.name)
     back = np.flatnonzero(np.diff(data[:, 0]) < 0)
     if back.size:
         raise InputError("timestamp goes backwards", file=p, field=f"line {rows[back[0] + 1][0]}")
@@ -518,18 +554,20 @@ def read_matrix_file(path: Path) -> FloatArray | None:
 @dataclass(frozen=True, eq=False)
 class FrameEntry:
     """A frame before its image is decoded: what a reader knows cheaply (index, time,
-    source, pose) and how to load the image (``load`` returns the depth in metres and the
-    camera, or raises :class:`FrameError`)."""
+    source, pose) and how to load the image (``load`` returns the depth, in metres or as
+    16-bit integers (:meth:`Decoding.decode`), and the camera, or raises
+    :class:`FrameError`)."""
 
     index: int
     timestamp: float | None
     source: str
     T_world_cam: FloatArray | None
-    load: Callable[[], tuple[NDArray[np.float32], PinholeCamera]]
+    load: Callable[[], tuple[RawDepth | NDArray[np.float32], PinholeCamera]]
     camera: PinholeCamera
 
     def read(self) -> DepthFrame:
-        """The decoded :class:`DepthFrame` (``depth=None`` and ``error`` set when it fails)."""
+        """The decoded :class:`DepthFrame` (``depth=None`` and ``error`` set when it fails;
+        a 16-bit image is converted to metres on first access to ``depth``)."""
         try:
             depth, camera = self.load()
         except FrameError as exc:
@@ -537,6 +575,10 @@ class FrameEntry:
                 None, self.camera, self.T_world_cam, self.timestamp, self.index, self.source,
                 str(exc),
             )  # fmt: skip
+        if isinstance(depth, RawDepth):
+            return DepthFrame.from_raw(
+                depth, camera, self.T_world_cam, self.timestamp, self.index, self.source
+            )
         return DepthFrame(depth, camera, self.T_world_cam, self.timestamp, self.index, self.source)
 
 
@@ -546,7 +588,7 @@ def file_entry(
     """The :class:`FrameEntry` of one image file of a file-based ``source`` (which has
     ``decoding``, ``cameras`` and ``camera``)."""
 
-    def load() -> tuple[NDArray[np.float32], PinholeCamera]:
+    def load() -> tuple[RawDepth | NDArray[np.float32], PinholeCamera]:
         depth = source.decoding.read_file(file)
         return depth, source.cameras.for_shape(depth.shape)
 

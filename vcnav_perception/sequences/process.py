@@ -32,14 +32,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..camera import DEPTH_SAMPLING
+from ..camera import DEPTH_SAMPLING, PinholeCamera
 from ..cones import VisionCones
 from ..constants import tol
+from ..depth_io import RawDepth
 from ..errors import InputError
 from ..frames import DepthFrame
 from ..kinematics import VehicleState
 from ..obstacles import ObstacleSet
-from ..perception.depth import scan_depth
+from ..perception.depth import DepthScanner
 from ..planners.base import Observation, Planner
 from ..registry import planners
 from ..rendering import check_limits
@@ -233,6 +234,7 @@ class FrameProcessor:
         self.planner = scan_planner(config.planner, config.cones, config.all_free)
         self._last_position: FloatArray | None = None
         self._motion_world: FloatArray | None = None
+        self._scanner: tuple[PinholeCamera, DepthScanner] | None = None
 
     def advance(self, pose: FloatArray | None) -> None:
         """Take a frame's pose into the motion state (call for every frame, in order, also
@@ -247,6 +249,15 @@ class FrameProcessor:
                 self._motion_world = step / length
         self._last_position = position.copy()
 
+    def _scanner_for(self, camera: PinholeCamera) -> DepthScanner:
+        """The :class:`DepthScanner` of this camera, made again when the camera changes (a
+        sequence's camera is one object per image size)."""
+        if self._scanner is None or self._scanner[0] is not camera:
+            scanner = DepthScanner(camera, self.config.cones, up_cam=UP_CAM,
+                                   sampling=self.config.sampling)  # fmt: skip
+            self._scanner = (camera, scanner)
+        return self._scanner[1]
+
     def _heading(self, pose: FloatArray | None) -> FloatArray:
         heading = self.config.heading
         if heading == "axis":
@@ -258,11 +269,22 @@ class FrameProcessor:
         return np.asarray(heading, dtype=np.float64)
 
     def process(self, frame: DepthFrame) -> FrameResult:
-        """Scan one frame and choose (after :meth:`advance` with its pose)."""
-        if frame.depth is None or frame.error is not None:
+        """Scan one frame and choose (after :meth:`advance` with its pose).
+
+        A frame that keeps 16-bit integers (:attr:`DepthFrame.raw`) is scanned on them
+        (only the boundaries' pixels and, at ``clearance > 0``, the pixels in reach are
+        converted; valid pixels are counted on the integers); the results are those of its
+        metres."""
+        if not frame.valid:
             return FrameResult(frame, "invalid", frame.error or "no image")
-        depth = frame.depth
-        valid_fraction = float(np.count_nonzero(depth == depth)) / depth.size  # not NaN
+        cfg = self.config
+        depth: NDArray[np.float32] | RawDepth
+        if frame.raw is not None:
+            depth = frame.raw
+            valid_fraction = depth.known_count() / depth.values.size
+        else:
+            depth = np.asarray(frame.depth)
+            valid_fraction = float(np.count_nonzero(depth == depth)) / depth.size  # not NaN
         pose = frame.T_world_cam
         a = self._heading(pose)
         if a[2] <= tol.zero:
@@ -273,17 +295,12 @@ class FrameProcessor:
                 valid_fraction,
                 heading_cam=a,
             )
-        cfg = self.config
         t0 = time.perf_counter()
-        scan = scan_depth(
+        scan = self._scanner_for(frame.camera).scan(
             depth,
-            frame.camera,
-            cfg.cones,
             a,
             cfg.clearance,
-            up_cam=UP_CAM,
             unknown=cfg.unknown,
-            sampling=cfg.sampling,
             min_range=cfg.min_range,
             max_range=cfg.max_range,
         )

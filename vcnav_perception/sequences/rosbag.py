@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..camera import PinholeCamera
-from ..depth_io import decode_image
+from ..depth_io import RawDepth, decode_image
 from ..errors import InputError
 from .base import (
     Cameras,
@@ -98,9 +98,12 @@ def _is_depth(msg: Any) -> bool:
     return "compresseddepth" in str(getattr(msg, "format", "")).lower()
 
 
-def decode_image_msg(msg: Any, int_decoding: Decoding, float_decoding: Decoding) -> NDArray[Any]:
-    """Metres from a ``sensor_msgs/Image`` depth message; :class:`FrameError` when it cannot
-    be depth (encoding, size, truncated data)."""
+def decode_image_msg(
+    msg: Any, int_decoding: Decoding, float_decoding: Decoding
+) -> RawDepth | NDArray[Any]:
+    """The depth of a ``sensor_msgs/Image`` message (16-bit kept as integers, as
+    :meth:`Decoding.decode`); :class:`FrameError` when it cannot be depth (encoding, size,
+    truncated data)."""
     encoding = str(msg.encoding)
     if encoding not in DEPTH_ENCODINGS:
         raise FrameError(f"encoding {encoding!r} is not depth ({', '.join(DEPTH_ENCODINGS)})")
@@ -119,14 +122,14 @@ def decode_image_msg(msg: Any, int_decoding: Decoding, float_decoding: Decoding)
         if np.any(raw < 0):
             raise FrameError("holds negative depths")
         return float_decoding.depth(raw, "")
-    return int_decoding.depth(raw, "")
+    return int_decoding.decode(raw, "")
 
 
 def decode_compressed_depth(
     msg: Any, int_decoding: Decoding, float_decoding: Decoding
-) -> NDArray[Any]:
-    """Metres from a ``compressedDepth`` ``sensor_msgs/CompressedImage`` (see the module
-    docstring); :class:`FrameError` when it cannot be decoded."""
+) -> RawDepth | NDArray[Any]:
+    """The depth of a ``compressedDepth`` ``sensor_msgs/CompressedImage`` (see the module
+    docstring; 16-bit kept as integers); :class:`FrameError` when it cannot be decoded."""
     fmt = str(msg.format)
     encoding = fmt.split(";")[0].strip()
     if "rvl" in fmt.lower():
@@ -150,12 +153,12 @@ def decode_compressed_depth(
         return float_decoding.depth(depth, "")
     if encoding not in ("16UC1", "mono16"):
         raise FrameError(f"compressedDepth encoding {encoding!r} is not 16UC1 or 32FC1")
-    return int_decoding.depth(raw, "")
+    return int_decoding.decode(raw, "")
 
 
 def _decode(
     msgtype: str, msg: Any, int_decoding: Decoding, float_decoding: Decoding
-) -> NDArray[Any]:
+) -> RawDepth | NDArray[Any]:
     if msgtype == IMAGE:
         return decode_image_msg(msg, int_decoding, float_decoding)
     return decode_compressed_depth(msg, int_decoding, float_decoding)
@@ -205,7 +208,7 @@ class BagSequence:
     def count(self) -> int:
         return self.frames
 
-    def _decode(self, msg: Any) -> NDArray[Any]:
+    def _decode(self, msg: Any) -> RawDepth | NDArray[Any]:
         return _decode(self.msgtype, msg, self.int_decoding, self.float_decoding)
 
     def entries(self) -> Iterator[FrameEntry]:
