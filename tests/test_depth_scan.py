@@ -333,6 +333,91 @@ def test_tiled_and_direct_paths_agree_on_vga(monkeypatch: pytest.MonkeyPatch) ->
         np.testing.assert_array_equal(direct.free, tiled.free)
 
 
+# --------------------------------------------------------------------------- 16-bit integers
+def _millimetres(raw: NDArray[np.uint16]) -> NDArray[np.float32]:
+    """A reader's conversion: mm, 0 = no return, 65535 a hole, below 0.1 m unknown."""
+    from vcnav_perception.depth_io import depth_from_raw
+
+    z = depth_from_raw(raw, 1000.0, zero="far", invalid=65535)
+    z[z < 0.1] = np.nan
+    return z
+
+
+@pytest.mark.parametrize("limits", [(0.0, np.inf), (0.3, 3.0)], ids=["open", "limited"])
+def test_pixels_in_reach_found_on_integers_are_those_in_metres(limits) -> None:
+    """The raw thresholds of reach select exactly the pixels (and ranges) the test in
+    metres selects, on an image whose values sit on and around every pixel's threshold."""
+    from vcnav_perception.depth_io import DepthTable, RawDepth
+
+    rng = np.random.default_rng(3)
+    camera = PinholeCamera(96, 72, 60.0, 60.0, 47.5, 35.5)
+    reach = float(CONES.lengths.max()) + RHO
+    table = DepthTable.of(_millimetres)
+    edge = np.floor(np.minimum(reach / camera.pixel_ray_norms, limits[1]) * 1000.0)
+    raw = (edge + rng.integers(-2, 3, camera.shape)).astype(np.uint16)
+    odd = rng.random(camera.shape)
+    raw[odd < 0.05] = 0
+    raw[(odd >= 0.05) & (odd < 0.1)] = 65535
+    low = (odd >= 0.1) & (odd < 0.15)  # around the 0.1 m cut and min_range
+    raw[low] = rng.integers(1, 400, int(low.sum()))
+    image = RawDepth(raw, table)
+    cache: dict = {}
+    near, idx, ranges = depth_module._in_reach(image, camera, reach, *limits, cache)
+    metres = depth_module._in_reach(image.metres(), camera, reach, *limits, None)
+    np.testing.assert_array_equal(near, metres[0])
+    np.testing.assert_array_equal(idx, metres[1])
+    np.testing.assert_array_equal(ranges, metres[2])
+    thresholds = next(iter(cache.values()))
+    assert thresholds is not None  # the integers were used, not a conversion
+    assert np.count_nonzero(raw == thresholds.last) > 100  # values on the thresholds
+    assert 0 < idx.size < raw.size
+
+
+def test_raw_thresholds_of_reach_follow_the_product_where_rounding_differs() -> None:
+    """A pixel is in reach when ``z * norm <= reach``; for norms within a few ulp of
+    ``reach / z`` that can differ from ``z <= reach / norm``: the thresholds follow the
+    product (brute force over every measured value)."""
+    from vcnav_perception.depth_io import DepthTable
+
+    rng = np.random.default_rng(4)
+    table = DepthTable.of(_millimetres)
+    reach, lo, hi = 4.0, 3.9, 4.3
+    z = table.metres
+    measured = np.flatnonzero((z >= lo) & (z <= hi))
+    values = z[measured].astype(np.float64)
+    norms = reach / rng.choice(values, 4000) * (1.0 + rng.integers(-3, 4, 4000) * 2.0**-52)
+    thresholds = depth_module._RawReach.of(table, norms.reshape(40, 100), reach, lo, hi)
+    count = np.count_nonzero(values[None, :] * norms[:, None] <= reach, axis=1)
+    np.testing.assert_array_equal(
+        thresholds.last.ravel(), np.where(count > 0, measured[count - 1], 0)
+    )
+    assert thresholds.first == measured[0]
+    by_quotient = np.searchsorted(values, reach / norms, side="right")
+    assert np.count_nonzero(by_quotient != count) > 10  # the cases the product decides
+
+
+def test_raw_samples_and_counts_are_those_of_the_whole_conversion() -> None:
+    from vcnav_perception.depth_io import DepthTable, RawDepth
+
+    rng = np.random.default_rng(8)
+    table = DepthTable.of(_millimetres)
+    np.testing.assert_array_equal(table.unknown_runs, [[1, 99], [65535, 65535]])
+    every = rng.permutation(np.arange(65536, dtype=np.uint16)).reshape(128, 512)
+    for raw in (every, rng.choice([0, 1, 99, 100, 101, 65534, 65535], (37, 53)).astype(np.uint16)):
+        image = RawDepth(raw, table)
+        whole = _millimetres(raw)
+        np.testing.assert_array_equal(image.metres(), whole)
+        assert image.known_count() == np.count_nonzero(~np.isnan(whole))
+        index = rng.integers(0, raw.size, (5, 40))
+        np.testing.assert_array_equal(image.at(index), whole.ravel()[index])
+    camera = PinholeCamera(53, 37, 40.0, 40.0, 26.0, 18.0)
+    for rho in (0.0, RHO):  # scan_depth of the integers is the scan of their metres
+        a = scan_depth(image, camera, CONES, clearance=rho)
+        b = scan_depth(image.metres(), camera, CONES, clearance=rho)
+        np.testing.assert_array_equal(a.free, b.free)
+        np.testing.assert_array_equal(a.range, b.range)
+
+
 # --------------------------------------------------------------------------- vs rays, spheres
 def _segment_clearance(meshes: list[trimesh.Trimesh], start, directions, lengths, rho: float):
     """Exact clearance ``min_x sd(x) - rho`` of segments (B) to the mesh surfaces, by Open3D's

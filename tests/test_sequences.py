@@ -766,3 +766,189 @@ def test_min_depth_cut_on_integers_equals_the_cut_in_metres():
         exact = raw == 250  # 250 / 5000 is 0.05 m exactly: not below it (float32 may say so)
         np.testing.assert_array_equal(fast[~exact], slow[~exact])
         assert np.isnan(fast.ravel()[1:250]).all() and not np.isnan(fast.ravel()[250])
+
+
+# --------------------------------------------------------------------------- integers vs metres
+#: 19 200 pixels: a near wall puts more than the 16 384 the direct test takes in reach, so
+#: the tiled search runs too.
+RAW_CAM = PinholeCamera(160, 120, 120.0, 120.0, 79.5, 59.5)
+RAW_CONES = VisionCones(half_angles_deg=(5, 10, 15, 20), height=3.5, boundaries=48)
+
+
+def _raw_frames(scale: float, invalid: int) -> list[np.ndarray]:
+    """16-bit images (``scale`` raw units per metre) with every kind of pixel: no return
+    (0), the format's invalid value, depths below and beyond the range limits of
+    :func:`_limited`, surfaces in reach and out of it, points nearer than ``rho``, and a
+    wall that fills most of the image; the rest 12 m away."""
+    rng = np.random.default_rng(5)
+    h, w = RAW_CAM.shape
+    open_sky = np.full((h, w), 12.0)
+    open_sky[:30, :40] = 0.0
+    pole = open_sky.copy()
+    pole[:, 70:95] = 2.5
+    pole[90:, :40] = 9.0  # beyond max_range
+    wall = np.full((h, w), 1.2)
+    wall[:, :12] = 0.0
+    rough = open_sky.copy()
+    patch = rng.uniform(0.05, 8.0, (60, 60))
+    patch[rng.random(patch.shape) < 0.1] = 0.0
+    patch[20:24, 20:24] = 0.12  # nearer than rho and than min_range
+    rough[60:, :60] = patch
+    images = []
+    for metres in (open_sky, pole, wall, rough):
+        raw = np.rint(metres * scale).astype(np.uint16)
+        sprinkled = rng.random((h, w)) < 0.05
+        sprinkled[:, 40:] = False
+        raw[sprinkled] = invalid
+        images.append(raw)
+    return images
+
+
+def _png(path: Path, raw: np.ndarray) -> None:
+    ok, data = cv2.imencode(".png", raw)
+    assert ok
+    path.write_bytes(data.tobytes())
+
+
+def write_raw(folder: Path, fmt: str) -> tuple[Path, dict]:
+    """The frames of :func:`_raw_frames` in ``fmt``'s layout, and its reading options."""
+    folder.mkdir(parents=True)
+    k = RAW_CAM.matrix
+    if fmt == "tum":  # the recorder's conventions: scale 5000, 1 = invalid (below 0.05 m)
+        (folder / "depth").mkdir()
+        stamps = []
+        for i, raw in enumerate(_raw_frames(5000.0, 1)):
+            _png(folder / "depth" / f"{i}.png", raw)
+            stamps.append(f"{0.1 * i:.6f} depth/{i}.png")
+        (folder / "depth.txt").write_text("\n".join(stamps) + "\n")
+        (folder / "camera.yaml").write_text(
+            f"width: {RAW_CAM.width}\nheight: {RAW_CAM.height}\nfx: {k[0, 0]}\nfy: {k[1, 1]}\n"
+            f"cx: {k[0, 2]}\ncy: {k[1, 2]}\ndepth_scale: 5000.0\nmin_depth_m: 0.05\nzero: far\n"
+        )
+        return folder, {}
+    frames = _raw_frames(1000.0, 65535)
+    if fmt == "7scenes":
+        for i, raw in enumerate(frames):
+            _png(folder / f"frame-{3 * i:06d}.depth.png", raw)
+        np.savetxt(folder / "camera-intrinsics.txt", k)
+        return folder, {}
+    if fmt == "redwood":
+        (folder / "depth").mkdir()
+        log = []
+        for i, raw in enumerate(frames):
+            _png(folder / "depth" / f"{i:06d}.png", raw)
+            log += [f"{i} {i} {i + 1}", *(" ".join(map(str, row)) for row in np.eye(4))]
+        (folder / "trajectory.log").write_text("\n".join(log) + "\n")
+        intrinsic = {"width": RAW_CAM.width, "height": RAW_CAM.height,
+                     "intrinsic_matrix": k.T.ravel().tolist()}  # fmt: skip
+        (folder / "camera_intrinsic.json").write_text(json.dumps(intrinsic))
+        return folder, {}  # zero: unknown (65535 is 65.5 m here, beyond max_range)
+    for i, raw in enumerate(frames):  # dir
+        _png(folder / f"{i}.png", raw)
+    return folder, {"intrinsics": INTRINSICS.replace("60,60,39.5,29.5", "120,120,79.5,59.5"),
+                    "depth_scale": 1000.0}  # fmt: skip
+
+
+def _limited(rho: float) -> SequenceConfig:
+    return SequenceConfig(cones=RAW_CONES, clearance=rho, min_range=0.3, max_range=6.0)
+
+
+def _run_in_metres(monkeypatch, *args, **kwargs):
+    """``run_sequence`` with every frame converted to metres as a whole, as before frames
+    kept their integers (``Decoding``'s own conversion, not its table)."""
+    from vcnav_perception.sequences.base import Decoding
+
+    with monkeypatch.context() as patch:
+        patch.setattr(
+            Decoding, "decode", lambda self, raw, _: (self._check(raw), self._metres(raw))[1]
+        )
+        return run_sequence(*args, **kwargs)
+
+
+def test_a_frame_of_integers_converts_its_depth_once_when_first_asked(monkeypatch):
+    import pickle
+    from dataclasses import FrozenInstanceError, replace
+
+    from vcnav_perception.depth_io import RawDepth
+    from vcnav_perception.frames import DepthFrame
+    from vcnav_perception.sequences.base import Decoding
+
+    calls = []
+    metres = RawDepth.metres
+    monkeypatch.setattr(RawDepth, "metres", lambda self: calls.append(1) or metres(self))
+    raw = RawDepth(np.array([[0, 1000], [2500, 7]], np.uint16), Decoding(1000.0, "far").table)
+    camera = PinholeCamera(2, 2, 2.0, 2.0, 0.5, 0.5)
+    frame = DepthFrame.from_raw(raw, camera, timestamp=0.5, index=3)
+    assert frame.valid and frame.raw is raw and not calls  # nothing converted yet
+    depth = frame.depth
+    np.testing.assert_array_equal(depth, np.float32([[np.inf, 1.0], [2.5, 0.007]]))
+    assert frame.depth is depth and len(calls) == 1  # converted once, then kept
+    moved = replace(frame, T_world_cam=np.eye(4))  # a plain frame of the same metres
+    assert moved.raw is None and moved.depth is depth and moved.index == 3
+    again = pickle.loads(pickle.dumps(DepthFrame.from_raw(raw, camera)))
+    np.testing.assert_array_equal(again.depth, depth)
+    with pytest.raises(FrozenInstanceError):
+        frame.depth = None
+    assert not DepthFrame(None, camera, error="unreadable").valid
+
+
+@pytest.mark.parametrize("fmt", ["tum", "7scenes", "redwood", "dir"])
+@pytest.mark.parametrize("rho", [0.0, 0.25])
+@pytest.mark.parametrize("config", [SequenceConfig, _limited])
+def test_integers_give_the_results_of_metres(tmp_path, monkeypatch, fmt, rho, config):
+    """The 16-bit path (boundary pixels converted alone, valid pixels counted on the
+    integers, the pixels in reach found on them) writes the same files as converting every
+    frame to metres first, for every format that keeps 16-bit frames."""
+    from vcnav_perception.depth_io import RawDepth
+    from vcnav_perception.perception import depth as depth_module
+
+    path, options = write_raw(tmp_path / fmt, fmt)
+    cfg = config(rho) if config is _limited else SequenceConfig(cones=RAW_CONES, clearance=rho)
+    frames = list(iter_sequence(path, **options))
+    assert all(isinstance(f.raw, RawDepth) for f in frames)
+    for frame in frames:  # the frames' metres are the conversion of the whole image
+        np.testing.assert_array_equal(frame.depth, frame.raw.metres())
+    reach = RAW_CONES.lengths.max() + 0.25
+    assert np.count_nonzero(frames[2].depth * RAW_CAM.pixel_ray_norms <= reach) > 16384
+    thresholds = []
+    original = depth_module._RawReach.of.__func__
+    with monkeypatch.context() as patch:  # which way the pixels in reach were found
+
+        def spy(cls, *args):
+            thresholds.append(original(cls, *args))
+            return thresholds[-1]
+
+        patch.setattr(depth_module._RawReach, "of", classmethod(spy))
+        run_sequence(path, tmp_path / "int", read=_read(options), config=cfg, plots=False)
+    assert (rho > 0) == any(t is not None for t in thresholds)
+    _run_in_metres(monkeypatch, path, tmp_path / "m", read=_read(options), config=cfg, plots=False)
+    _compare_runs(tmp_path / "int", tmp_path / "m")
+    scans = np.load(tmp_path / "int" / "scans.npz")
+    assert len({scan.tobytes() for scan in scans["free"]}) >= 3  # the frames scan apart
+    assert any(
+        0.0 < float(r["valid_fraction"]) < 1.0 for r in _rows(tmp_path / "int" / "frames.csv")
+    )
+
+
+@pytest.mark.parametrize(("ros1", "kind"), [(True, "16UC1"), (False, "compressed16")])
+@pytest.mark.parametrize("rho", [0.0, 0.25])
+def test_bag_integers_give_the_results_of_metres(tmp_path, monkeypatch, ros1, kind, rho):
+    from vcnav_perception.depth_io import RawDepth
+
+    path = write_bag(tmp_path / ("a.bag" if ros1 else "b2"), ros1=ros1, kind=kind)
+    assert all(isinstance(f.raw, RawDepth) for f in iter_sequence(path, zero="far"))
+    read, cfg = _read({"zero": "far"}), SequenceConfig(cones=CONES, clearance=rho)
+    run_sequence(path, tmp_path / "int", read=read, config=cfg, plots=False)
+    _run_in_metres(monkeypatch, path, tmp_path / "m", read=read, config=cfg, plots=False)
+    _compare_runs(tmp_path / "int", tmp_path / "m")
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.25])
+def test_shipped_sequence_integers_give_the_results_of_metres(tmp_path, monkeypatch, rho):
+    from dataclasses import replace
+
+    seq = builtin_dir("data") / "sequences" / "fig08_single_depth"
+    cfg = replace(_scenario_config("fig08_single"), clearance=rho)
+    run_sequence(seq, tmp_path / "int", config=cfg, plots=False)
+    _run_in_metres(monkeypatch, seq, tmp_path / "m", config=cfg, plots=False)
+    _compare_runs(tmp_path / "int", tmp_path / "m")
