@@ -73,6 +73,24 @@ def test_crossing_table_counts_outcomes_and_times_against_no_prediction():
     assert "Reached without collision by no planner: none." in table
 
 
+def test_sequence_speed_block_says_whether_the_target_is_met():
+    from vcnav_perception.readme import sequence_speed_text
+    from vcnav_perception.sequences.bench import SequenceBenchRow
+
+    def rows(rho0: float) -> list[SequenceBenchRow]:
+        return [
+            SequenceBenchRow("reading (cv2.imread of each file)", 305, 0.5, None),
+            SequenceBenchRow("vcnav sequence, rho = 0 m", 305, 0.5 * rho0, rho0, 0.0),
+            SequenceBenchRow("vcnav sequence, rho = 0.25 m", 305, 1.0, 2.0, 0.25),
+        ]
+
+    met = sequence_speed_text(rows(1.2), 5, (1.0, 2.0))
+    assert "1.25 x the reading: met (1.20 measured)" in met
+    assert "| vcnav sequence, rho = 0 m | 305 | 0.600 | 508.3 | 1.20 (+20 %) |" in met
+    assert "load average 1.0 at the start, 2.0 at the end" in met and "Measured on" in met
+    assert "not met (1.30 measured)" in sequence_speed_text(rows(1.3), 5, (1.0, 2.0))
+
+
 def test_every_generated_block_is_in_readme():
     from vcnav_perception.readme import BLOCKS, read_blocks
 

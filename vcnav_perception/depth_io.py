@@ -20,8 +20,8 @@ In memory, undecoded
     zero policy and a reader's other rules, tabulated once per sequence). Converting the
     whole image (:meth:`RawDepth.metres`) or a few pixels (:meth:`RawDepth.at`) reads the
     same table, so both give the same numbers; what is unknown is counted on the integers
-    (:meth:`RawDepth.known_count`). A frame's scan at ``rho = 0`` reads only the
-    boundaries' pixels, so most of a frame never needs converting.
+    (:meth:`RawDepth.known_count`). A frame's scan reads only the boundaries' pixels (and,
+    at ``rho > 0``, the pixels in reach), so most of a frame never needs converting.
 
 Errors are :class:`~vcnav_perception.errors.InputError` naming the file.
 """

@@ -7,8 +7,8 @@ A generated block in README.md looks like::
     <!-- end: demo -->
 
 Each block has a maker that runs the command behind it (``vcnav demo``, ``vcnav run
-paper_figures``, ``vcnav bench step``, ``vcnav run perception_benchmark``) and formats its
-results. ``--update`` rewrites blocks in
+paper_figures``, ``vcnav bench step``, ``vcnav bench sequence``, ``vcnav run
+perception_benchmark``) and formats its results. ``--update`` rewrites blocks in
 place; ``--check`` regenerates them and reports drift: every cell that is not a timing must
 match to its printed precision (outcomes exactly). Timings (columns or lines that say ``ms``
 or ``measured``) are not compared: they depend on the machine, which each timing block names
@@ -30,7 +30,10 @@ import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .sequences.bench import SequenceBenchRow
 
 __all__ = [
     "ACCURACY_ROWS",
@@ -40,6 +43,7 @@ __all__ = [
     "check",
     "machine_line",
     "read_blocks",
+    "sequence_speed_text",
     "update",
 ]
 
@@ -334,6 +338,58 @@ def _scaling(work: Path, workers: int = 1) -> str:
     return format_scaling(run_scaling_bench()) + f"\n{machine_line()}\n"
 
 
+#: The README's sequence speed: the built-in flight recorded at every step, then
+#: ``vcnav bench sequence`` of it with the scenario's settings over these rounds.
+SEQUENCE_SPEED_SCENARIO = "fig08_single"
+SEQUENCE_SPEED_ROUNDS = 5
+#: Issue 7's target: the whole ``vcnav sequence`` run at ``rho = 0`` within this many times
+#: the reading of the same frames.
+SEQUENCE_SPEED_TARGET = 1.25
+
+
+def _sequence_speed(work: Path, workers: int = 1) -> str:
+    import contextlib
+    import io
+
+    from .cli import main
+    from .sequences.bench import run_sequence_bench
+    from .sequences.job import sequence_job
+
+    flight = work / "sequence-speed"
+    command = ["simulate", SEQUENCE_SPEED_SCENARIO, "--record", str(flight), "--no-plots",
+               "--out", str(work / "sequence-speed-flight"), "-q"]  # fmt: skip
+    with contextlib.redirect_stdout(io.StringIO()):
+        if main(command) != 0:
+            raise RuntimeError(f"vcnav {' '.join(command)} failed")
+    job = sequence_job({"path": str(flight), "scenario": SEQUENCE_SPEED_SCENARIO})
+    load0 = os.getloadavg()[0]
+    rows = run_sequence_bench(job, rounds=SEQUENCE_SPEED_ROUNDS)
+    return sequence_speed_text(rows, SEQUENCE_SPEED_ROUNDS, (load0, os.getloadavg()[0]))
+
+
+def sequence_speed_text(
+    rows: Sequence[SequenceBenchRow], rounds: int, load: tuple[float, float]
+) -> str:
+    """The README's sequence-speed block: the bench table (rows of
+    :func:`~vcnav_perception.sequences.bench.run_sequence_bench`, reading first, then ``rho
+    = 0``), whether the ``rho = 0`` run meets :data:`SEQUENCE_SPEED_TARGET`, how it was run
+    and the load average at its start and end."""
+    from .sequences.bench import format_sequence_bench
+
+    literal = next(r for r in rows if r.clearance == 0.0 and r.ratio is not None)
+    ratio = float(literal.ratio or 0.0)
+    verdict = "met" if ratio <= SEQUENCE_SPEED_TARGET else "not met"
+    return (
+        format_sequence_bench(list(rows), rounds)
+        + f"\nTarget: the whole run at rho = 0 within {SEQUENCE_SPEED_TARGET:g} x the reading: "
+        f"{verdict} ({ratio:.2f} measured). `vcnav simulate {SEQUENCE_SPEED_SCENARIO} "
+        f"--record DIR` ({literal.frames} frames, every step), then `vcnav bench sequence DIR "
+        f"--scenario {SEQUENCE_SPEED_SCENARIO} --rounds {rounds}`; load average "
+        f"{load[0]:.1f} at the start, {load[1]:.1f} at the end (the machine is shared with "
+        f"other jobs). {machine_line()}\n"
+    )
+
+
 #: (sensor, noise scale, preprocessing) of the perception benchmark shown in README.
 ACCURACY_ROWS: tuple[tuple[str, float | None, str], ...] = (
     ("none", None, "none"),
@@ -402,6 +458,7 @@ BLOCKS: dict[str, Block] = {
         Block("bench-step", "vcnav bench step", _bench, compared=False),
         Block("montecarlo", f"vcnav montecarlo {MONTECARLO_ARGS}", _montecarlo),
         Block("scaling", "vcnav bench scaling", _scaling, compared=False),
+        Block("sequence-speed", "vcnav bench sequence", _sequence_speed, compared=False),
         Block("accuracy", "vcnav run perception_benchmark", _accuracy),
     )
 }

@@ -249,20 +249,24 @@ class _RawReach:
     z-depth within the limits), for one camera, depth table, reach and limits: the same
     pixels as the test in metres, found on the integers.
 
-    For ``raw >= 1`` the table's finite depths grow with ``raw`` (``raw / scale``), and a
-    pixel's range ``z |r_c|`` with its depth, so the values in reach are ``first .. last``
-    of the pixel (minus the table's unknown values among them, which the caller drops).
+    The measured depths (finite, positive, within the limits) of a reader's table grow
+    with ``raw`` (``raw / scale``), and a pixel's range ``z |r_c|`` with its depth, so the
+    values in reach of a pixel are the measured ones in ``first .. last`` (the caller drops
+    the others, :attr:`measured`).
 
     Attributes
     ----------
     first : int
-        The smallest raw value whose depth is measured within the limits.
+        The smallest raw value whose depth is measured.
     last : (H, W) uint16
         Per pixel, the largest raw value in reach (0: none).
+    measured : (65536,) bool
+        Raw values whose depth is measured.
     """
 
     first: int
     last: NDArray[np.uint16]
+    measured: BoolArray
 
     @classmethod
     def of(
@@ -273,8 +277,8 @@ class _RawReach:
         min_range: float,
         max_range: float,
     ) -> _RawReach | None:
-        """``None`` when the table's finite depths do not grow with the raw value (then
-        the test is done in metres)."""
+        """``None`` when the table's measured depths do not grow with the raw value, or
+        raw 0 is one of them (then the test is done in metres)."""
         z = table.metres  # float32, compared as the test in metres compares the image
         measured = ((z >= min_range) if min_range > 0.0 else (z > 0.0)) & np.isfinite(z)
         if np.isfinite(max_range):
@@ -295,7 +299,7 @@ class _RawReach:
             if not (np.any(more) or np.any(fewer)):
                 break
         last = np.where(count > 0, raws[np.maximum(count - 1, 0)], 0)
-        return cls(int(raws[0]), last.astype(np.uint16).reshape(norms.shape))
+        return cls(int(raws[0]), last.astype(np.uint16).reshape(norms.shape), measured)
 
 
 def _in_reach(
@@ -324,12 +328,12 @@ def _in_reach(
             raw = z.values
             near = (raw >= thresholds.first) & (raw <= thresholds.last)
             idx = np.flatnonzero(near)
-            depth = z.table.metres.take(raw.take(idx))
-            unknown = np.isnan(depth)  # unknown values between first and last
-            if np.any(unknown):
-                near.flat[idx[unknown]] = False
-                idx, depth = idx[~unknown], depth[~unknown]
-            return near, idx, depth * norms.take(idx)
+            values = raw.take(idx)
+            other = ~thresholds.measured[values]  # unknown values between first and last
+            if np.any(other):
+                near.flat[idx[other]] = False
+                idx, values = idx[~other], values[~other]
+            return near, idx, z.table.metres.take(values) * norms.take(idx)
     r = z * norms  # range of each pixel (inf, nan propagate)
     near = r <= reach
     near &= (z >= min_range) if min_range > 0.0 else (z > 0.0)

@@ -175,7 +175,8 @@ def iter_sequence(
     DepthFrame
         ``depth`` (H, W) float32 m (``+inf`` no return, ``NaN`` unknown), ``camera``,
         ``T_world_cam`` or ``None``, ``timestamp`` (s or ``None``), ``index``, ``source``.
-        A frame that cannot be read has ``depth=None`` and ``error`` saying why.
+        A frame that cannot be read has ``depth=None`` and ``error`` saying why. A 16-bit
+        frame keeps its integers in ``raw`` and converts ``depth`` on first access.
 
     Raises
     ------

@@ -7,7 +7,10 @@ Decoding and the zero-depth policy
     unknown boundary counts as blocked) or ``far`` (``+inf``, nothing within range). A
     sequence recorded by this package says ``zero: far`` in its ``camera.yaml`` and the
     readers honour it; ``--zero`` overrides. Depths below the ``camera.yaml``'s
-    ``min_depth_m`` are unknown (how the recorder writes invalid pixels).
+    ``min_depth_m`` are unknown (how the recorder writes invalid pixels). A 16-bit image
+    stays integers with the table of their metres under these rules
+    (:meth:`Decoding.decode`, :class:`~vcnav_perception.depth_io.RawDepth`), and its frame
+    converts it on first access to ``depth``.
 
 Frames that cannot be used
     A frame whose image is missing, empty, truncated, of the wrong size, dtype or channel

@@ -28,13 +28,14 @@ __all__ = ["SequenceBenchRow", "format_sequence_bench", "run_sequence_bench"]
 
 @dataclass(frozen=True)
 class SequenceBenchRow:
-    """One pass: its name, frames, the median seconds over the rounds, and that median
-    over reading's (``None`` for reading itself)."""
+    """One pass: its name, frames, the median seconds over the rounds, that median over
+    reading's and the clearance ``rho`` of the run, m (both ``None`` for reading itself)."""
 
     name: str
     frames: int
     seconds: float
     ratio: float | None
+    clearance: float | None = None
 
     @property
     def frames_per_s(self) -> float:
@@ -75,7 +76,7 @@ def run_sequence_bench(
     """Time reading and whole runs of ``job`` at each clearance (see the module docstring)."""
     label, frames, read_all = _read_pass(job)
     samples: dict[str, list[float]] = {label: []}
-    jobs = {}
+    jobs, rhos = {}, {}
     with tempfile.TemporaryDirectory(prefix="vcnav-bench-") as tmp:
         for rho in clearances:
             name = f"vcnav sequence, rho = {rho:g} m"
@@ -89,7 +90,7 @@ def run_sequence_bench(
                 resume=False,
                 overwrite=True,
             )
-            samples[name] = []
+            samples[name], rhos[name] = [], rho
         for _ in range(rounds):
             t0 = time.perf_counter()
             read_all()
@@ -102,9 +103,8 @@ def run_sequence_bench(
     rows = []
     for name, seconds in samples.items():
         median = float(np.median(seconds))
-        rows.append(
-            SequenceBenchRow(name, frames, median, None if name == label else median / base)
-        )
+        ratio = None if name == label else median / base
+        rows.append(SequenceBenchRow(name, frames, median, ratio, rhos.get(name)))
     return rows
 
 

@@ -9,7 +9,10 @@ Per frame
        a fixed camera-frame vector;
     2. :func:`~vcnav_perception.perception.depth.scan_depth` of the depth image with every
        cone parameter, the clearance ``rho``, the unknown policy, the sampling and the range
-       limits, in the cone frame ``cone_frame(a, image up)``;
+       limits, in the cone frame ``cone_frame(a, image up)`` (through one
+       :class:`~vcnav_perception.perception.depth.DepthScanner` per camera; a 16-bit frame
+       is scanned on its integers, :attr:`DepthFrame.raw <vcnav_perception.frames.
+       DepthFrame.raw>`, with the same results);
     3. the planner (:class:`~vcnav_perception.planners.vcone.VConePlanner`, switching
        ``vcone`` original or ``vcone-modified``) on a vehicle at the camera centre moving
        along ``a``: ``destination`` when the switching rule clears the goal, else
