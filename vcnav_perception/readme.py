@@ -449,19 +449,23 @@ def drift(old: str, new: str) -> list[str]:
     return problems
 
 
-def _run(names: Sequence[str], workers: int = 1) -> dict[str, str]:
+def _run(names: Sequence[str], workers: int = 1, work: Path | None = None) -> dict[str, str]:
     unknown = [n for n in names if n not in BLOCKS]
     if unknown:
         raise SystemExit(f"unknown block(s) {unknown}; known: {', '.join(BLOCKS)}")
-    with tempfile.TemporaryDirectory(prefix="vcnav-readme-") as work:
-        return {name: BLOCKS[name].make(Path(work), workers) for name in names}
+    if work is not None:  # kept: the runs behind the blocks, for a look
+        work.mkdir(parents=True, exist_ok=True)
+        return {name: BLOCKS[name].make(work, workers) for name in names}
+    with tempfile.TemporaryDirectory(prefix="vcnav-readme-") as scratch:
+        return {name: BLOCKS[name].make(Path(scratch), workers) for name in names}
 
 
-def update(readme: Path, names: Sequence[str], workers: int = 1) -> None:
-    """Regenerate the blocks ``names`` and write them into ``readme``."""
+def update(readme: Path, names: Sequence[str], workers: int = 1, work: Path | None = None) -> None:
+    """Regenerate the blocks ``names`` and write them into ``readme`` (the runs behind them
+    in ``work``, else in a temporary folder)."""
     from .files import atomic_write_text
 
-    made = _run(names, workers)
+    made = _run(names, workers, work)
     text = readme.read_text(encoding="utf-8")
 
     def replace(m: re.Match[str]) -> str:
@@ -474,13 +478,15 @@ def update(readme: Path, names: Sequence[str], workers: int = 1) -> None:
     atomic_write_text(readme, _BLOCK.sub(replace, text))
 
 
-def check(readme: Path, names: Sequence[str], workers: int = 1) -> dict[str, list[str]]:
+def check(
+    readme: Path, names: Sequence[str], workers: int = 1, work: Path | None = None
+) -> dict[str, list[str]]:
     """Regenerate the blocks ``names`` and return their drift from ``readme`` (empty: none)."""
     blocks = read_blocks(readme.read_text(encoding="utf-8"))
     uncompared = [n for n in names if n in BLOCKS and not BLOCKS[n].compared]
     if uncompared:
         raise SystemExit(f"block(s) {', '.join(uncompared)} hold timings only; nothing to check")
-    made = _run(names, workers)
+    made = _run(names, workers, work)
     return {
         name: drift(blocks[name], text) if name in blocks else ["not in README"]
         for name, text in made.items()
@@ -498,11 +504,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--workers", type=int, default=1,
         help="processes flying a pipeline's runs (paper, crossing; the same results)",
     )  # fmt: skip
+    parser.add_argument(
+        "--work", type=Path, default=None,
+        help="keep the runs behind the blocks in this folder (default: a temporary one)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     if args.update:
-        update(args.readme, args.blocks, args.workers)
+        update(args.readme, args.blocks, args.workers, args.work)
         return 0
-    problems = check(args.readme, args.blocks, args.workers)
+    problems = check(args.readme, args.blocks, args.workers, args.work)
     for name, lines in problems.items():
         for line in lines:
             print(f"{name}: {line}", file=sys.stderr)
