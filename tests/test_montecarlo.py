@@ -177,6 +177,27 @@ def test_sweeps_give_each_planner_its_own_variants():
             parse_sweep(bad)
 
 
+def test_prediction_sweep_flies_each_prediction_and_checks_it_per_backend(tmp_path):
+    sweeps = [parse_sweep("prediction=none,oracle")]
+    plan = plan_runs(["vcone", "wsg"], ["spheres"], sweeps, 0, SMALL)
+    names = [(s.planner, s.perception, s.variant.name) for s in plan.specs]
+    assert names == [
+        ("vcone", "spheres", "prediction=none"), ("vcone", "spheres", "prediction=oracle"),
+        ("wsg", None, "default"),
+    ]  # fmt: skip
+    with pytest.raises(Exception, match="tracked needs a camera backend"):
+        plan_runs(["vcone"], ["spheres"], [parse_sweep("prediction=tracked")], 0, SMALL)
+    with pytest.raises(Exception, match="--sweep"):
+        parse_sweep("prediction=psychic")
+    lines = run_montecarlo(
+        tmp_path, episodes=1, seed=2, planners=["vcone"], perceptions=["spheres"],
+        sweeps=sweeps, config=SMALL, report=False,
+    )  # fmt: skip
+    assert [(line["variant_name"], line["prediction"]) for line in lines] == [
+        ("prediction=none", "none"), ("prediction=oracle", "oracle"),
+    ]  # fmt: skip
+
+
 def test_cli_montecarlo_writes_report_and_refuses_bad_input(tmp_path, capsys):
     out = tmp_path / "mc"
     argv = ["montecarlo", "--episodes", "2", "--planners", "vcone-modified,yab", "--perception",

@@ -1320,7 +1320,8 @@ def _add_montecarlo_parser(sub: Any, planner_names: Sequence[str], perception_na
     p.add_argument(
         "--sweep", action="append", default=[], metavar="PARAM=V1,V2",
         help="fly every episode at each value: clearance, cone_height, half_angles (5:10:15:20), "
-        "boundaries, or a planner's parameter (wsg.margin, yab.bearing_deg); repeatable",
+        "boundaries, prediction (none,oracle,tracked), or a planner's parameter (wsg.margin, "
+        "yab.bearing_deg); repeatable",
     )  # fmt: skip
     p.add_argument(
         "--overwrite", action="store_true", help="delete the run already in --out, then start"

@@ -117,6 +117,21 @@ def _overriding(key: str) -> Callable[[Scenario, Any], Scenario]:
     return apply
 
 
+def _prediction(text: str) -> str:
+    from .prediction import PREDICTIONS
+
+    if text not in PREDICTIONS:
+        raise InputError(
+            f"prediction must be one of {', '.join(PREDICTIONS)}, got {text!r}", field="--sweep"
+        )
+    return text
+
+
+def _predicting(scenario: Scenario, value: Any) -> Scenario:
+    # checked against the backend each run flies on (build_perception), not the file's mode
+    return replace(scenario, perception=replace(scenario.perception, prediction=value))
+
+
 #: Built-in sweepable parameters; ``<plugin>.<param>`` (``wsg.margin``, ``yab.bearing_deg``)
 #: names any registered planner's or perception backend's parameter.
 OVERRIDES: dict[str, Override] = {
@@ -128,6 +143,7 @@ OVERRIDES: dict[str, Override] = {
         Override(
             "boundaries", _number("boundaries", minimum=3, integer=True), _overriding("boundaries")
         ),
+        Override("prediction", _prediction, _predicting, help="none | oracle | tracked"),
     )
 }
 
