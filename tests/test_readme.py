@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -71,6 +72,25 @@ def test_crossing_table_counts_outcomes_and_times_against_no_prediction():
     assert "| 2/2 | 0.300 / 0.450 | 27.0 | +7.5 % / +10.0 % (2) | 1/1 |" in rows["tracked"]
     assert "| fig08-single | R 0.200 | R 0.250 |" in table
     assert "Reached without collision by no planner: none." in table
+
+
+def test_prediction_montecarlo_block_pairs_the_predictions(tmp_path, monkeypatch):
+    from vcnav_perception import readme
+
+    monkeypatch.setattr(
+        readme, "PREDICTION_MONTECARLO_ARGS",
+        "--episodes 2 --planners vcone --perception spheres --sweep prediction=none,oracle "
+        "--crowd 1 --crossers 1 --length 12 --seed 1",
+    )  # fmt: skip
+    text = readme._montecarlo_prediction(tmp_path)
+    assert "| vcone | spheres | prediction=none | 2 | 0 |" in text
+    assert "| vcone | spheres | prediction=oracle | 2 | 0 |" in text
+    lines = [json.loads(x) for x in (tmp_path / "montecarlo-prediction" / "episodes.jsonl")
+             .read_text().splitlines()]  # fmt: skip
+    ok = {(x["prediction"], x["episode"]): x["outcome"] == "reached" for x in lines}
+    counts = [sum(ok[("none", e)] == a and ok[("oracle", e)] == b for e in (0, 1))
+              for a, b in ((True, True), (True, False), (False, True), (False, False))]  # fmt: skip
+    assert f"| vcone | none | oracle | 2 | {' | '.join(map(str, counts))} |" in text
 
 
 def test_every_generated_block_is_in_readme():

@@ -328,6 +328,66 @@ def _montecarlo(work: Path, workers: int = 1) -> str:
     )
 
 
+#: The README's held-out check of the predictive cones: random crossers (and small crowds)
+#: from a seed no setting was chosen on, each episode flown with and without prediction.
+PREDICTION_MONTECARLO_ARGS = (
+    "--episodes 100 --planners vcone,vcone-modified --perception depth "
+    "--sweep prediction=none,tracked --crowd 0,3 --crossers 1,2 --speed 0.5,1 --seed 1 "
+    "--workers 2"
+)
+
+
+def _montecarlo_prediction(work: Path, workers: int = 1) -> str:
+    import contextlib
+    import io
+    import shlex
+    import time
+
+    from .cli import main as cli_main
+    from .montecarlo import EPISODES
+    from .montecarlo_report import format_results, group_stats
+    from .resume import JsonLines
+    from .stats import paired
+
+    out = work / "montecarlo-prediction"
+    load0 = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    argv = ["montecarlo", *shlex.split(PREDICTION_MONTECARLO_ARGS), "--out", str(out), "-q"]
+    with contextlib.redirect_stdout(io.StringIO()):
+        code = cli_main(argv)
+    if code != 0:
+        raise SystemExit(f"vcnav montecarlo {PREDICTION_MONTECARLO_ARGS} failed (exit {code})")
+    seconds = time.perf_counter() - t0
+    lines = list(JsonLines(out / EPISODES).read())
+    reached: dict[tuple[str, str], dict[int, bool]] = {}
+    for line in lines:
+        if line.get("error") is None:
+            key = (line["planner"], line["prediction"])
+            reached.setdefault(key, {})[line["episode"]] = line["outcome"] == "reached"
+    rows = [
+        "| planner | A | B | episodes | both reach | only A | only B | neither | McNemar exact p |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for planner, prediction in reached:
+        if prediction == "none" or (planner, "none") not in reached:
+            continue
+        a, b = reached[(planner, "none")], reached[(planner, prediction)]
+        common = sorted(set(a) & set(b))
+        pair = paired([a[e] for e in common], [b[e] for e in common])
+        rows.append(
+            f"| {planner} | none | {prediction} | {pair.n} | {pair.both} | {pair.only_a} | "
+            f"{pair.only_b} | {pair.neither} | {pair.p_value:.3g} |"
+        )
+    return (
+        format_results(group_stats(lines))
+        + "\nPaired on the same episodes, `prediction: none` (A) against each prediction (B), "
+        "success = reached the goal without collision:\n\n"
+        + "\n".join(rows)
+        + f"\n\n`vcnav montecarlo {PREDICTION_MONTECARLO_ARGS}` took {seconds / 60:.1f} min "
+        f"wall time here (load average {load0:.1f} at the start). {machine_line()}\n"
+    )
+
+
 def _scaling(work: Path, workers: int = 1) -> str:
     from .bench_scaling import format_scaling, run_scaling_bench
 
@@ -401,6 +461,11 @@ BLOCKS: dict[str, Block] = {
         Block("crossing", "vcnav run crossing", _crossing),
         Block("bench-step", "vcnav bench step", _bench, compared=False),
         Block("montecarlo", f"vcnav montecarlo {MONTECARLO_ARGS}", _montecarlo),
+        Block(
+            "montecarlo-prediction",
+            f"vcnav montecarlo {PREDICTION_MONTECARLO_ARGS}",
+            _montecarlo_prediction,
+        ),
         Block("scaling", "vcnav bench scaling", _scaling, compared=False),
         Block("accuracy", "vcnav run perception_benchmark", _accuracy),
     )
