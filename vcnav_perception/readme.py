@@ -149,7 +149,47 @@ def paper_table(jobs: Sequence[tuple[str, list[dict[str, Any]]]]) -> str:
             if a and b and a["time_to_goal_s"] is not None and b["time_to_goal_s"] is not None:
                 pairs.append(f"{sc} {a['time_to_goal_s']:.1f} / {b['time_to_goal_s']:.1f}")
         lines.append(f"- {job}: " + (", ".join(pairs) if pairs else "none") + ".")
+    lines += ["", "Counted from the runs above (for the claims below):", ""]
+    for job, _ in jobs:
+        lines.append(f"- {job}: " + _paper_facts(job, cells, scenarios, planners))
     return "\n".join(lines) + "\n"
+
+
+def _paper_facts(
+    job: str,
+    cells: dict[tuple[str, str, str], dict[str, Any]],
+    scenarios: Sequence[str],
+    planners: Sequence[str],
+) -> str:
+    """One job's outcomes by planner (the scenarios each collided or was trapped in) and the
+    modified switching rule against the original where both reached the goal."""
+    parts = []
+    for p in planners:
+        runs = [cells[(job, sc, p)] for sc in scenarios if (job, sc, p) in cells]
+        bad = {
+            o: [r["scenario"] for r in runs if r["outcome"] == o]
+            for o in ("collided", "trapped", "timeout")
+        }
+        text = "; ".join(f"{o} in {', '.join(names)}" for o, names in bad.items() if names)
+        parts.append(f"`{p}` {text or 'reached every goal without collision'}")
+    both = [
+        (cells[(job, sc, "vcone")], cells[(job, sc, "vcone-modified")])
+        for sc in scenarios
+        if (job, sc, "vcone") in cells and (job, sc, "vcone-modified") in cells
+    ]
+    both = [(a, b) for a, b in both if a["outcome"] == "reached" and b["outcome"] == "reached"]
+    if both:
+        gain = [a["time_to_goal_s"] - b["time_to_goal_s"] for a, b in both]
+        sooner = sum(g > 0 for g in gain)
+        ratio = [b["mode_switches"] / a["mode_switches"] for a, b in both if a["mode_switches"] > 0]
+        switches = f", with {min(ratio):.1f}–{max(ratio):.1f}× the mode switches" if ratio else ""
+        parts.append(
+            f"where both vision-cone planners reached the goal without collision "
+            f"({len(both)} scenario{'s' * (len(both) != 1)}) the modified rule was sooner "
+            f"in {sooner}, by "
+            f"{min(gain):.1f} to {max(gain):.1f} s{switches}"
+        )
+    return "; ".join(parts) + "."
 
 
 def _crossing(work: Path, workers: int = 1) -> str:
