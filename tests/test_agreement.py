@@ -7,50 +7,44 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from vcnav_perception.agreement import FlightAgreement, flight_agreement
 from vcnav_perception.geometry import segment_point_distance
 from vcnav_perception.resources import builtin_scenario
 from vcnav_perception.scenario import load_scenario
-from vcnav_perception.simulation import build_perception, simulate
+from vcnav_perception.simulation import simulate
 
 pytestmark = pytest.mark.usefixtures("quiet_logs")
 
 
-def replay(scenario, reference):
-    """Scan every state of a reference run with depth and with the exact rays backend."""
-    depth = build_perception(scenario, "depth")
-    rays = build_perception(scenario.with_overrides(perception="rays"), "rays")
-    rays.method = "fcl"  # the exact capsule test is the reference at rho > 0
-    tr = reference.trajectory
-    from vcnav_perception.kinematics import VehicleState
-
-    free_d, free_r, gaps = [], [], []
-    for i in range(len(tr["t"]) - 1):
-        t = float(tr["t"][i])
-        state = VehicleState(tr["position"][i], tr["heading"][i], float(tr["speed"][i]))
-        sd, sr = depth.scan(state, t), rays.scan(state, t)
-        np.testing.assert_allclose(sd.frame.matrix, sr.frame.matrix, atol=1e-9)  # same boundaries
-        free_d.append(sd.free)
-        free_r.append(sr.free)
-        # exact clearance of every boundary segment to the (single, spherical) obstacle
-        o = scenario.obstacles[0]
-        dirs = scenario.cones.directions(sr.frame)
+def gaps_to_the_sphere(scenario, agreement: FlightAgreement) -> np.ndarray:
+    """(S, N, M) m: exact clearance of every boundary segment of every state to the (single,
+    spherical) obstacle's covering sphere, minus ``rho``."""
+    o = scenario.obstacles[0]
+    out = []
+    for (t, state), exact in zip(agreement.states, agreement.exact, strict=True):
+        dirs = scenario.cones.directions(exact.frame)
         g = segment_point_distance(
             state.position, dirs, scenario.cones.lengths[:, None], o.sphere_center(t)[None]
         )
-        gaps.append(g[..., 0] - o.radius - scenario.clearance)
-    return np.array(free_d), np.array(free_r), np.array(gaps)
+        out.append(g[..., 0] - o.radius - scenario.clearance)
+    return np.array(out)
 
 
-# measured 0.99987 at rho = 0 and 0.99812 at rho = 0.25 (the thresholds allow ~2x that)
+# the measured agreement is in README "Performance" (python -m vcnav_perception.readme
+# --check agreement); the thresholds allow at least twice its disagreements
 @pytest.mark.parametrize(("clearance", "required"), [(0.0, 0.9995), (None, 0.996)])
 def test_depth_agrees_with_rays_over_the_single_obstacle_run(clearance, required):
     sc = load_scenario(builtin_scenario("fig08_single"))
     if clearance is not None:
         sc = sc.with_overrides(clearance=clearance)
-    reference = simulate(sc, "vcone-modified", "depth")
-    free_d, free_r, gaps = replay(sc, reference)
+    agreement = flight_agreement(sc, ("depth",), planner="vcone-modified", flown_on="depth")
+    for scan, exact in zip(agreement.scans["depth"], agreement.exact, strict=True):
+        np.testing.assert_allclose(scan.frame.matrix, exact.frame.matrix, atol=1e-9)
+    free_d, free_r = agreement.free("depth"), agreement.free("exact")
+    gaps = gaps_to_the_sphere(sc, agreement)
     agree = float(np.mean(free_d == free_r))
     assert agree >= required, agree
+    assert agreement.confusion("depth").agreement == pytest.approx(agree, abs=1e-12)
     # The icosphere lies between its inscribed and circumscribed spheres: a boundary whose
     # exact clearance to the covering sphere is outside [-(R - r_in), +pixel] cannot differ.
     o = sc.obstacles[0]
@@ -67,3 +61,18 @@ def test_depth_and_rays_give_the_same_outcome_on_the_single_obstacle_scenario():
         by_rays = simulate(sc, planner, "rays").summary
         assert by_depth["outcome"] == by_rays["outcome"] == "reached"
         assert by_depth["collisions"] == by_rays["collisions"] == 0
+
+
+def test_agreement_tables_count_what_the_measurements_hold():
+    from vcnav_perception.agreement import agreement_tables, bundle_agreement, bundle_test_meshes
+
+    sc = load_scenario(builtin_scenario("fig08_single")).with_overrides(duration=1.0)
+    flight = flight_agreement(sc)  # 10 states, the obstacle far away: every boundary agrees
+    assert len(flight.states) == 10 and flight.confusion("depth").total == 10 * 400
+    box = bundle_agreement(bundle_test_meshes()["box"], name="box", trials=3)
+    assert box.total == 3 * 3 * 400 and box.agree < box.total  # the box was in reach
+    text = agreement_tables([flight], [box])
+    assert "| fig08-single | 0.25 | 10 | 4,000 | 100.00 % | 0 | 0 | 100.00 % | 100.00 % |" in text
+    share = f"{100 * box.agree / box.total:.2f} %"
+    misses = f"{len(box.missed)} ({100 * len(box.missed) / box.total:.2f} %)"
+    assert f"| box | 3,600 | {share} | {len(box.over)} | {misses} |" in text

@@ -20,10 +20,14 @@ from helpers import inner_radius
 from numpy.testing import assert_allclose, assert_array_equal
 
 from vcnav_perception._open3d import open3d
+from vcnav_perception.agreement import (
+    FCL_TOL,
+    bundle_agreement,
+    bundle_test_meshes,
+    random_states_near,
+)
 from vcnav_perception.cones import VisionCones, cone_frame
 from vcnav_perception.geometry import (
-    rotation_from_euler_deg,
-    rotation_z_to,
     segment_point_distance,
     swept_sphere_contact,
 )
@@ -60,24 +64,6 @@ def _obstacle(mesh, position, rotation=None, scale=1.0, name="o", motion=None):
     position = np.asarray(position, dtype=float)
     rotation = np.eye(3) if rotation is None else rotation
     return Obstacle(name, body_mesh(mesh, scale), motion or Static(position), rotation)
-
-
-def _segment_object(start, direction, length) -> fcl.CollisionObject:
-    """The segment start .. start + length * direction as an FCL capsule of radius 0."""
-    direction = np.asarray(direction, dtype=float)
-    centre = np.asarray(start, dtype=float) + 0.5 * length * direction
-    return fcl.CollisionObject(
-        fcl.Capsule(0.0, float(length)), fcl.Transform(rotation_z_to(direction), centre)
-    )
-
-
-def _segment_mesh_distance(obstacle: Obstacle, start, direction, length, t=0.0) -> float:
-    """Exact distance from the segment start .. start + length * direction to the mesh."""
-    segment = _segment_object(start, direction, length)
-    body = fcl.CollisionObject(
-        obstacle.fcl_geometry, fcl.Transform(obstacle.rotation, obstacle.translation(t))
-    )
-    return float(fcl.distance(segment, body, fcl.DistanceRequest(), fcl.DistanceResult()))
 
 
 class _Untouchable(Obstacle):
@@ -349,20 +335,6 @@ def test_bundle_miss_bound_reduces_to_the_known_limits():
 
 
 # --------------------------------------------------------------------------- rays vs spheres
-def _random_states_near(obstacles: ObstacleSet, anchor, heading, rng, count):
-    """UAV states around ``anchor`` with headings about 20 deg around ``heading``, each
-    outside every covering sphere."""
-    states = []
-    centers, radii = obstacles.sphere_centers(0.0), obstacles.radii
-    while len(states) < count:
-        position = anchor + rng.uniform(-0.6, 0.6, 3)
-        if np.any(np.linalg.norm(centers - position, axis=1) <= radii):
-            continue
-        a = heading + rng.normal(scale=0.25, size=3)
-        states.append(_state(position, a))
-    return states
-
-
 def _random_sphere_crowd(rng, scales):
     """1-3 icospheres (random scales) near the cones of a UAV with a random heading, and four
     UAV states around it, each outside every covering sphere."""
@@ -379,7 +351,7 @@ def _random_sphere_crowd(rng, scales):
         center = anchor + rng.uniform(0.5, 4.5) * heading + rng.uniform(0, scale + 1.5) * lateral
         obstacles.append(_obstacle(make_primitive("sphere"), center, scale=scale, name=f"s{i}"))
     obstacles = ObstacleSet(obstacles)
-    return obstacles, chosen, _random_states_near(obstacles, anchor, heading, rng, 4)
+    return obstacles, chosen, random_states_near(obstacles, anchor, heading, rng, 4)
 
 
 RAYS_VS_SPHERES_SCALES = (0.5, 1.0, 1.5)
@@ -458,57 +430,13 @@ def test_rays_and_spheres_agree_on_sphere_meshes_up_to_grazing_boundaries(rho):
 
 
 # --------------------------------------------------------------------------- bundle vs fcl
-NON_SPHERICAL = {
-    "box": lambda: body_mesh(make_primitive("box"), (1.5, 1.0, 2.0)),
-    "capsule": lambda: body_mesh(make_primitive("capsule"), 0.5),
-    "l_block": lambda: body_mesh(load_mesh(MESHES / "l_block.glb"), 1.0),  # non-convex
-    "ring": lambda: body_mesh(load_mesh(MESHES / "ring.ply"), 1.0),  # genus 1
-}
-# One FCL distance per disagreeing boundary; python-fcl works in double precision.
-FCL_TOL = 1e-7
+NON_SPHERICAL = bundle_test_meshes()
 # Beside the segment the K ring rays see every surface that is flat across the capsule's
 # cross-section. A convex edge of dihedral angle psi, running along the segment between two
 # neighbouring ring rays (pi / K either side of it), can poke in only while its faces pass
 # outside both rays: to a depth rho tan(pi / K) / tan(psi / 2). Every convex edge of these
 # meshes has psi >= 90 deg (box and L-block: 90; the tessellated capsule and ring: near 180).
 SIDE_MISS_BOUND = RHO * np.tan(np.pi / RING_RAYS) / np.tan(np.radians(45.0))
-
-
-def _bundle_vs_fcl(name: str, trials: int = 20, seed: int = 7) -> dict:
-    """Scan one randomly turned mesh from random states with the bundle and with exact FCL
-    capsules; return the agreement and FCL segment-to-mesh distances of the disagreements."""
-    mesh = NON_SPHERICAL[name]()
-    rng = np.random.default_rng(seed)
-    out = {"agree": 0, "total": 0, "over": [], "missed": [], "cap": []}
-    for _ in range(trials):
-        turn = rotation_from_euler_deg(rng.uniform(-180, 180, 3))
-        obstacle = Obstacle(name, mesh, Static(np.zeros(3)), turn)
-        obstacles = ObstacleSet([obstacle])
-        bundle_perception = RayPerception(obstacles, CONES, RHO)
-        exact_perception = RayPerception(obstacles, CONES, RHO, method="fcl")
-        heading = rng.normal(size=3)
-        heading /= np.linalg.norm(heading)
-        lateral = rng.normal(size=3)
-        lateral -= (lateral @ heading) * heading
-        lateral /= np.linalg.norm(lateral)
-        anchor = -rng.uniform(0.5, 4.0) * heading - rng.uniform(0.0, obstacle.radius) * lateral
-        for state in _random_states_near(obstacles, anchor, heading, rng, 3):
-            bundle = bundle_perception.scan(state, 0.0)
-            exact = exact_perception.scan(state, 0.0)
-            same = bundle.free == exact.free
-            out["agree"] += int(same.sum())
-            out["total"] += same.size
-            directions = CONES.directions(exact.frame)
-            for c, k in np.argwhere(bundle.blocked & exact.free):
-                segment = (state.position, directions[c, k], CONES.lengths[c])
-                out["over"].append(_segment_mesh_distance(obstacle, *segment))
-            for c, k in np.argwhere(bundle.free & exact.blocked):
-                segment = (state.position, directions[c, k], CONES.lengths[c])
-                out["missed"].append(_segment_mesh_distance(obstacle, *segment))
-                out["cap"].append(_beyond_the_end(obstacle, *segment))
-    return {
-        key: np.asarray(value) if isinstance(value, list) else value for key, value in out.items()
-    }
 
 
 @pytest.mark.parametrize("name", list(NON_SPHERICAL))
@@ -523,33 +451,19 @@ def test_bundle_against_exact_fcl_capsules_on_non_spherical_meshes(name):
       probed by a few rays only, nothing but rho bounds it (the docstring says so); such
       misses must stay rare.
     """
-    stats = _bundle_vs_fcl(name)
-    assert stats["total"] == 60 * CONES.boundaries * CONES.count
-    assert np.all(stats["over"] > RHO - FCL_TOL)
-    assert np.all(stats["over"] <= RHO_RING + FCL_TOL)
+    stats = bundle_agreement(NON_SPHERICAL[name], name=name, cones=CONES, clearance=RHO)
+    assert stats.total == 60 * CONES.boundaries * CONES.count
+    assert np.all(stats.over > RHO - FCL_TOL)
+    assert np.all(stats.over <= RHO_RING + FCL_TOL)
     # the boundary ray itself saw nothing: the segment does not touch the mesh
-    assert np.all(stats["missed"] > 0.0)
-    assert np.all(stats["missed"] <= RHO + FCL_TOL)
-    depth = RHO - stats["missed"]
-    side = depth[~stats["cap"].astype(bool)] if depth.size else depth
+    assert np.all(stats.missed > 0.0)
+    assert np.all(stats.missed <= RHO + FCL_TOL)
+    side = stats.miss_depth[~stats.at_end_cap]
     assert np.all(side <= SIDE_MISS_BOUND + FCL_TOL)
-    # measured (2.4e4 boundaries each): agreement 0.9877-0.9913, false-free 0.03-0.31 % of
-    # all boundaries, at most 0.105 m deep (L-block, end cap), 0.007-0.027 m on average
-    assert stats["agree"] / stats["total"] >= 0.985
-    assert depth.size <= 0.005 * stats["total"]
-
-
-def _beyond_the_end(obstacle, start, direction, length) -> bool:
-    """Whether the mesh point nearest the segment lies beyond its far end (the end cap)."""
-    segment = _segment_object(start, direction, length)
-    body = fcl.CollisionObject(
-        obstacle.fcl_geometry, fcl.Transform(obstacle.rotation, obstacle.translation(0.0))
-    )
-    result = fcl.DistanceResult()
-    fcl.distance(segment, body, fcl.DistanceRequest(enable_nearest_points=True), result)
-    # python-fcl 0.7 gives mesh-vs-shape nearest points in each object's frame, mesh first
-    on_mesh = obstacle.rotation @ result.nearest_points[0] + obstacle.translation(0.0)
-    return bool((on_mesh - start) @ direction >= length - FCL_TOL)
+    # measured figures: README "Performance" (python -m vcnav_perception.readme --check
+    # agreement); the thresholds leave room below the measured figures
+    assert stats.agreement >= 0.985
+    assert stats.false_free_share <= 0.005
 
 
 # --------------------------------------------------------------------------- cost contracts
