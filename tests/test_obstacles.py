@@ -11,6 +11,11 @@ import pytest
 import trimesh
 from numpy.testing import assert_allclose, assert_array_equal
 
+from vcnav_perception.bench_meshes import (
+    compare_covering_spheres,
+    covering_sphere_cases,
+    ellipsoid_mesh,
+)
 from vcnav_perception.errors import InputError
 from vcnav_perception.geometry import rotation_from_euler_deg
 from vcnav_perception.obstacles import (
@@ -452,40 +457,32 @@ def test_a_mesh_with_some_degenerate_faces_is_kept():
 
 
 # --------------------------------------------------------------------------- covering sphere
-def _sphere_cases() -> dict[str, trimesh.Trimesh]:
-    cases = {f"primitive {p}": make_primitive(p) for p in PRIMITIVES}
-    for folder in (PROJECT_MESHES, SHARED_MESHES):
-        if folder.is_dir():
-            for path in sorted(folder.iterdir()):
-                if path.suffix.lower() in MESH_SUFFIXES:
-                    cases[path.name] = load_mesh(path)
-    ellipsoid = trimesh.creation.icosphere(subdivisions=4)
-    ellipsoid.apply_scale([2.0, 1.0, 0.5])
-    cases["ellipsoid 2x1x0.5"] = ellipsoid
-    noisy = trimesh.creation.icosphere(subdivisions=4)
-    noise = np.random.default_rng(3).standard_normal((len(noisy.vertices), 1))
-    noisy.vertices = noisy.vertices * (1.0 + 0.01 * noise)
-    cases["noisy sphere"] = noisy
-    return cases
+def _shared_meshes() -> dict[str, trimesh.Trimesh]:
+    if not SHARED_MESHES.is_dir():
+        return {}
+    return {
+        path.name: load_mesh(path)
+        for path in sorted(SHARED_MESHES.iterdir())
+        if path.suffix.lower() in MESH_SUFFIXES
+    }
 
 
-SPHERE_CASES = _sphere_cases()
+# the primitives, the project's meshes, an ellipsoid and a noisy sphere of 2,562 vertices
+# and the meshes in ../shared/data (README "Limits" measures up to 41k vertices)
+SPHERE_CASES = covering_sphere_cases(4, extra=_shared_meshes())
 
 
 @pytest.mark.parametrize("name", list(SPHERE_CASES))
 def test_core_set_sphere_is_the_minimum_sphere(name):
     """Cross-check: the core-set iteration used above the exact size against trimesh's
-    exact minimum sphere (README, Limits: the largest excess measured is < 1e-10)."""
-    from trimesh.nsphere import minimum_nsphere
-
-    from vcnav_perception.obstacles import _core_set_sphere
-
+    exact minimum sphere."""
     points = np.asarray(SPHERE_CASES[name].vertices)
-    center, radius = _core_set_sphere(points)
-    exact_center, exact_radius = minimum_nsphere(points)
-    assert np.linalg.norm(points - center, axis=1).max() <= radius * (1 + 1e-12)  # covers
-    assert radius <= exact_radius * (1 + 1e-9)  # and is no larger than the minimum
-    assert_allclose(center, exact_center, atol=1e-6 * exact_radius)
+    found = compare_covering_spheres(points, name=name)
+    assert found.exact_radius is not None and found.exact_center is not None
+    covered = np.linalg.norm(points - found.core_center, axis=1).max()
+    assert covered <= found.core_radius * (1 + 1e-12)  # covers
+    assert found.core_radius <= found.exact_radius * (1 + 1e-9)  # and is no larger than the minimum
+    assert_allclose(found.core_center, found.exact_center, atol=1e-6 * found.exact_radius)
 
 
 @pytest.mark.slow
@@ -495,8 +492,7 @@ def test_bounding_sphere_of_a_million_triangles_is_fast():
 
     from vcnav_perception.obstacles import bounding_sphere
 
-    big = trimesh.creation.icosphere(subdivisions=8)  # 1,310,720 triangles
-    big.apply_scale([2.0, 1.0, 0.5])
+    big = ellipsoid_mesh(8)  # 1,310,720 triangles
     t0 = time.perf_counter()
     center, radius = bounding_sphere(big.vertices)
     assert time.perf_counter() - t0 < 10.0
