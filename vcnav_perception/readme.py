@@ -394,6 +394,49 @@ def _scaling(work: Path, workers: int = 1) -> str:
     return format_scaling(run_scaling_bench()) + f"\n{machine_line()}\n"
 
 
+def _agreement(work: Path, workers: int = 1) -> str:
+    from .agreement import (
+        AGREEMENT_SCENARIOS,
+        agreement_tables,
+        bundle_agreement,
+        bundle_test_meshes,
+        flight_agreement,
+    )
+    from .resources import builtin_scenario
+    from .scenario import load_scenario
+
+    flights = []
+    for name in AGREEMENT_SCENARIOS:
+        scenario = load_scenario(builtin_scenario(name))
+        for clearance in (0.0, scenario.clearance):
+            flights.append(flight_agreement(scenario.with_overrides(clearance=clearance)))
+    meshes = [bundle_agreement(mesh, name=name) for name, mesh in bundle_test_meshes().items()]
+    return agreement_tables(flights, meshes)
+
+
+def _mesh_sizes(work: Path, workers: int = 1) -> str:
+    from .bench_meshes import format_mesh_sizes, run_mesh_size_bench
+
+    return format_mesh_sizes(run_mesh_size_bench()) + f"\n{machine_line()}\n"
+
+
+def _covering_spheres(work: Path, workers: int = 1) -> str:
+    from .bench_meshes import (
+        compare_covering_spheres,
+        covering_sphere_cases,
+        ellipsoid_mesh,
+        format_covering_spheres,
+    )
+
+    rows = [
+        compare_covering_spheres(m.vertices, name=n) for n, m in covering_sphere_cases().items()
+    ]
+    big = ellipsoid_mesh(8)  # the exact sphere would take minutes
+    name = f"ellipsoid, {len(big.vertices):,} vertices ({len(big.faces):,} triangles)"
+    rows.append(compare_covering_spheres(big.vertices, name=name, exact=False))
+    return format_covering_spheres(rows) + f"\n{machine_line()}\n"
+
+
 #: (sensor, noise scale, preprocessing) of the perception benchmark shown in README.
 ACCURACY_ROWS: tuple[tuple[str, float | None, str], ...] = (
     ("none", None, "none"),
@@ -468,6 +511,9 @@ BLOCKS: dict[str, Block] = {
         ),
         Block("scaling", "vcnav bench scaling", _scaling, compared=False),
         Block("accuracy", "vcnav run perception_benchmark", _accuracy),
+        Block("agreement", "vcnav_perception.agreement on fig08, fig10, fig12-d", _agreement),
+        Block("mesh-sizes", "vcnav_perception.bench_meshes", _mesh_sizes, compared=False),
+        Block("covering-spheres", "vcnav_perception.bench_meshes", _covering_spheres),
     )
 }
 
