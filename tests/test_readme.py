@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import json
 import re
 from pathlib import Path
@@ -9,6 +10,33 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
+
+
+def _shown_values(code: str) -> list[tuple[str, object]]:
+    """``(expression, value)`` of every line ``expression  # value`` of an example whose
+    comment starts with a Python literal (up to a ``:`` that explains it)."""
+    out = []
+    for line in code.splitlines():
+        expression, hash_, comment = line.partition("  # ")
+        if not hash_ or "=" in expression.replace("==", ""):
+            continue
+        for text in (comment, comment.split(":")[0]):
+            try:
+                out.append((expression.strip(), ast.literal_eval(text.strip())))
+                break
+            except (SyntaxError, ValueError):
+                continue
+    return out
+
+
+def _agrees(value, shown) -> bool:
+    """``value`` is what the README shows: floats to the decimals shown, tuples elementwise."""
+    if isinstance(shown, tuple):
+        return len(value) == len(shown) and all(map(_agrees, value, shown))
+    if isinstance(shown, float):
+        decimals = len(repr(shown).partition(".")[2])
+        return round(float(value), decimals) == shown
+    return value == shown
 
 
 def test_readme_python_example_runs(monkeypatch):
@@ -23,6 +51,12 @@ def test_readme_python_example_runs(monkeypatch):
     assert namespace["result"].summary["outcome"] == "reached"
     assert namespace["scan"].free.shape == (4, 100)
     assert namespace["choice"].cone >= 0
+    # every value shown in a comment is what the line gives
+    shown = _shown_values(blocks[0])
+    assert len(shown) >= 3, shown  # the outcome and clearance, the trajectory, the scan
+    for expression, value in shown:
+        got = eval(expression, namespace)
+        assert _agrees(got, value), f"README shows {expression} as {value!r}, it gives {got!r}"
     stepping = [b for b in blocks[1:] if "Simulation(" in b]
     assert stepping, "README has no stepping example"
     exec(compile(stepping[0], "README.md", "exec"), namespace)
@@ -30,6 +64,22 @@ def test_readme_python_example_runs(monkeypatch):
 
 
 # --------------------------------------------------------------------------- generated blocks
+def test_shown_values_are_read_and_compared_to_their_precision():
+    code = (
+        "result.summary[\"outcome\"], x  # ('reached', 0.119)\n"
+        "y.shape                       # (310, 3): steps + 1\n"
+        "depth = f()                   # (480, 640) float32\n"
+        "choice.cone                   # the innermost cone\n"
+    )
+    assert _shown_values(code) == [
+        ('result.summary["outcome"], x', ("reached", 0.119)),
+        ("y.shape", (310, 3)),
+    ]
+    assert _agrees(("reached", 0.1194), ("reached", 0.119))
+    assert not _agrees(("reached", 0.1184), ("reached", 0.119))
+    assert not _agrees((311, 3), (310, 3))
+
+
 def test_drift_ignores_timings_but_not_results():
     from vcnav_perception.readme import drift
 
