@@ -124,6 +124,25 @@ def test_crossing_table_counts_outcomes_and_times_against_no_prediction():
     assert "Reached without collision by no planner: none." in table
 
 
+def test_replay_table_compares_each_frame_with_the_flight_at_its_time():
+    from vcnav_perception.readme import replay_table
+
+    flight = [
+        {"t": "0", "mode": "destination", "cone": "-1"},
+        {"t": "0.1", "mode": "avoidance", "cone": "0"},
+        {"t": "0.2", "mode": "avoidance", "cone": "1"},
+    ]
+    frames = [
+        {"timestamp": "0.0", "mode": "destination", "cone": "-1"},
+        {"timestamp": "0.1", "mode": "avoidance", "cone": "2"},  # same mode, other cone
+        {"timestamp": "0.2", "mode": "invalid", "cone": "-1"},
+        {"timestamp": "0.3", "mode": "destination", "cone": "-1"},  # no flight row
+    ]
+    table = replay_table([("x", frames)], flight)
+    assert "| x | 4 | 2 | 1 | 0 | 1 | 2 | 1 |" in table
+    assert "at t = 0.1 s." in table
+
+
 def test_prediction_montecarlo_block_pairs_the_predictions(tmp_path, monkeypatch):
     from vcnav_perception import readme
 
@@ -152,6 +171,17 @@ def test_every_generated_block_is_in_readme():
     blocks = read_blocks(readme.read_text())
     assert set(BLOCKS) <= set(blocks)
     assert all(body.strip() for body in blocks.values()), "an empty generated block"
+
+
+def test_cheap_readme_blocks_have_not_drifted():
+    """Blocks that take a few seconds: regenerated on every test run."""
+    from vcnav_perception.readme import check
+
+    readme = ROOT / "README.md"
+    if not readme.exists():
+        pytest.skip("no README.md next to the tests")
+    names = ["sequence-replay"]
+    assert check(readme, names) == {name: [] for name in names}
 
 
 @pytest.mark.slow

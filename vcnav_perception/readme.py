@@ -414,6 +414,58 @@ def _agreement(work: Path, workers: int = 1) -> str:
     return agreement_tables(flights, meshes)
 
 
+#: The README's replay: the shipped recorded flight and the scenario it was flown in.
+REPLAY_SEQUENCE, REPLAY_SCENARIO = "fig08_single_depth", "fig08_single"
+
+
+def _sequence_replay(work: Path, workers: int = 1) -> str:
+    from .outputs import read_csv_rows
+    from .resources import builtin_dir
+    from .sequences.job import sequence_job
+
+    seq = builtin_dir("data") / "sequences" / REPLAY_SEQUENCE
+    runs = []
+    for label, zero in (
+        ("as recorded (`zero: far`, `camera.yaml`)", None),
+        ("`--zero unknown`", "unknown"),
+    ):
+        out = work / "replay" / (zero or "recorded")
+        values = {"path": str(seq), "scenario": REPLAY_SCENARIO, "zero": zero, "out": str(out)}
+        sequence_job({**values, "plots": False}).run()
+        runs.append((label, read_csv_rows(out / "frames.csv")))
+    return replay_table(runs, read_csv_rows(seq / "flight" / "trajectory.csv"))
+
+
+def replay_table(
+    runs: Sequence[tuple[str, Sequence[dict[str, str]]]], flight: Sequence[dict[str, str]]
+) -> str:
+    """Per replay (a label and its ``frames.csv`` rows): frames per mode, and how many have
+    the mode, and the mode and cone, of the flight's ``trajectory.csv`` row at the same time;
+    then the times of the first replay's avoidance frames."""
+    at = {round(float(r["t"]), 6): r for r in flight}
+    modes = ("destination", "avoidance", "fallback", "invalid")
+    lines = [
+        "| reading | frames | " + " | ".join(modes) + " | mode as flown | mode and cone as flown |",
+        "|---|---|" + "---|" * len(modes) + "---|---|",
+    ]
+    for label, rows in runs:
+        flown = [at.get(round(float(r["timestamp"]), 6)) for r in rows]
+        same = [f is not None and f["mode"] == r["mode"] for r, f in zip(rows, flown, strict=True)]
+        cone = [
+            s and f is not None and f["cone"] == r["cone"]
+            for s, r, f in zip(same, rows, flown, strict=True)
+        ]
+        counts = [sum(r["mode"] == m for r in rows) for m in modes]
+        lines.append(
+            f"| {label} | {len(rows)} | "
+            + " | ".join(map(str, counts))
+            + f" | {sum(same)} | {sum(cone)} |"
+        )
+    avoiding = [f"{float(r['timestamp']):.1f}" for r in runs[0][1] if r["mode"] == "avoidance"]
+    lines += ["", f"Avoidance frames of the first row at t = {', '.join(avoiding) or 'none'} s."]
+    return "\n".join(lines) + "\n"
+
+
 def _mesh_sizes(work: Path, workers: int = 1) -> str:
     from .bench_meshes import format_mesh_sizes, run_mesh_size_bench
 
@@ -512,6 +564,11 @@ BLOCKS: dict[str, Block] = {
         Block("scaling", "vcnav bench scaling", _scaling, compared=False),
         Block("accuracy", "vcnav run perception_benchmark", _accuracy),
         Block("agreement", "vcnav_perception.agreement on fig08, fig10, fig12-d", _agreement),
+        Block(
+            "sequence-replay",
+            f"vcnav sequence data/sequences/{REPLAY_SEQUENCE} --scenario {REPLAY_SCENARIO}",
+            _sequence_replay,
+        ),
         Block("mesh-sizes", "vcnav_perception.bench_meshes", _mesh_sizes, compared=False),
         Block("covering-spheres", "vcnav_perception.bench_meshes", _covering_spheres),
     )
