@@ -175,13 +175,26 @@ def test_every_generated_block_is_in_readme():
 
 def test_cheap_readme_blocks_have_not_drifted():
     """Blocks that take a few seconds: regenerated on every test run."""
-    from vcnav_perception.readme import check
+    from vcnav_perception.readme import check, shared_data
 
     readme = ROOT / "README.md"
     if not readme.exists():
         pytest.skip("no README.md next to the tests")
     names = ["sequence-replay"]
+    if shared_data() is not None:  # the third-party frames, where they exist
+        names.append("real-frames")
     assert check(readme, names) == {name: [] for name in names}
+
+
+@pytest.mark.slow
+def test_sequence_accuracy_block_has_not_drifted():
+    """``vcnav accuracy`` on slambook2 (twice) and the shipped recording: about 20 s."""
+    from vcnav_perception.readme import check, shared_data
+
+    readme = ROOT / "README.md"
+    if not readme.exists() or shared_data() is None:
+        pytest.skip("no README.md, or no ../shared/data")
+    assert check(readme, ["sequence-accuracy"]) == {"sequence-accuracy": []}
 
 
 @pytest.mark.slow

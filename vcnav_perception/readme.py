@@ -466,6 +466,133 @@ def replay_table(
     return "\n".join(lines) + "\n"
 
 
+def shared_data() -> Path | None:
+    """The third-party reference data (``shared/data`` beside the repository or one of its
+    parent folders), or ``None``; blocks made from it cannot be made without it."""
+    for folder in Path(__file__).resolve().parents[1:]:
+        if (folder / "shared" / "data" / "depth").is_dir():
+            return folder / "shared" / "data"
+    return None
+
+
+def _shared_depth() -> Path:
+    data = shared_data()
+    if data is None:
+        raise SystemExit("this block reads the third-party frames in ../shared/data/depth")
+    return data / "depth"
+
+
+#: Real frames of ``../shared/data/depth`` run through ``vcnav sequence`` (default settings):
+#: label, folder or glob, reading flags.
+REAL_SEQUENCES: tuple[tuple[str, str, dict[str, Any]], ...] = (
+    ("slambook2 ch5: Kinect, 5 keyframes, `pose.txt`", "slambook2_ch5_rgbd",
+     {"format": "dir", "intrinsics": "518.0,519.0,325.5,253.5", "depth_scale": 1000}),
+    ("ICL-NUIM living room: synthetic, negative `fy`", "synthetic_iclnuim_livingroom_slambook2",
+     {"intrinsics": "481.2,-480.0,319.5,239.5", "depth_scale": 5000}),
+    ("TUM freiburg2 single frames (desk)", "tum_single_frames/slambook2_ch7_*_depth.png",
+     {"intrinsics": "520.9,521.0,325.1,249.7", "depth_scale": 5000}),
+    ("TUM freiburg3 single frame", "tum_single_frames/open3d_TUM_depth.png",
+     {"intrinsics": "535.4,539.2,320.1,247.6", "depth_scale": 5000}),
+)  # fmt: skip
+
+
+def _real_frames(work: Path, workers: int = 1) -> str:
+    import math
+
+    from .outputs import read_csv_rows
+    from .sequences.job import sequence_job
+
+    root = _shared_depth()
+    modes = ("destination", "avoidance", "fallback", "invalid")
+    lines = [
+        "| sequence | frames | valid pixels | " + " | ".join(modes) + " |",
+        "|---|---|---|" + "---|" * len(modes),
+    ]
+    for i, (label, path, flags) in enumerate(REAL_SEQUENCES):
+        out = work / "real" / str(i)
+        sequence_job({"path": str(root / path), "out": str(out), "plots": False, **flags}).run()
+        rows = read_csv_rows(out / "frames.csv")
+        valid = [100.0 * float(r["valid_fraction"]) for r in rows]
+        shown = (
+            f"{min(valid):.0f} %"
+            if round(min(valid)) == round(max(valid))
+            else (f"{min(valid):.0f}–{max(valid):.0f} %")
+        )
+        counts = [str(sum(r["mode"] == m for r in rows)) for m in modes]
+        lines.append(f"| {label} | {len(rows)} | {shown} | " + " | ".join(counts) + " |")
+    label, path, flags = REAL_SEQUENCES[0]
+    out = work / "real" / "motion"
+    values = {"path": str(root / path), "out": str(out), "plots": False, "heading": "motion"}
+    sequence_job({**values, **flags}).run()
+    offsets = [
+        math.degrees(math.acos(float(r["heading_cam_z"])))
+        for r in read_csv_rows(out / "frames.csv")[1:]  # the first frame has no motion
+    ]
+    lines += [
+        "",
+        f"With `--heading motion`, the cone axis of slambook2's frames 2–"
+        f"{len(offsets) + 1} is {min(offsets):.0f}–{max(offsets):.0f}° off the optical axis.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+#: README's ``vcnav accuracy`` runs on recorded sequences: label, cone height (None: the
+#: default), source (a folder of ``../shared/data/depth`` or a built-in recording) and flags.
+SEQUENCE_ACCURACY: tuple[tuple[str, str | None, str, str], ...] = (
+    ("slambook2 ch5", "1.5", "slambook2_ch5_rgbd",
+     "--format dir --intrinsics 518,519,325.5,253.5 --depth-scale 1000 "
+     "--filter none,median,close,inpaint,inpaint+median"),
+    ("slambook2 ch5", None, "slambook2_ch5_rgbd",
+     "--format dir --intrinsics 518,519,325.5,253.5 --depth-scale 1000"),
+    ("fig08_single_depth (moving ball)", None, "builtin:fig08_single_depth", ""),
+)  # fmt: skip
+
+
+def _sequence_accuracy(work: Path, workers: int = 1) -> str:
+    import contextlib
+    import io
+    import shlex
+    import time
+
+    from .accuracy import summarise
+    from .cli import main as cli_main
+    from .outputs import read_csv_rows
+    from .resources import builtin_dir
+
+    root = _shared_depth()
+    lines = [
+        "| sequence | cone height [m] | preprocessing | frames | covered boundaries "
+        "(per frame) | valid pixels | reported free | false free | false-free rate "
+        "| precision |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    t0 = time.perf_counter()
+    for i, (label, height, source, flags) in enumerate(SEQUENCE_ACCURACY):
+        if source.startswith("builtin:"):
+            path = builtin_dir("data") / "sequences" / source.partition(":")[2]
+        else:
+            path = root / source
+        out = work / "sequence-accuracy" / str(i)
+        argv = ["accuracy", str(path), *shlex.split(flags), "--out", str(out), "-q"]
+        argv += ["--cone-height", height] if height else []
+        with contextlib.redirect_stdout(io.StringIO()):
+            code = cli_main(argv)
+        if code != 0:
+            raise SystemExit(f"vcnav {' '.join(argv)} failed (exit {code})")
+        rows = read_csv_rows(out / "accuracy.csv")
+        for s in summarise(rows):
+            per_frame = [float(r["coverage"]) for r in rows if r["filter"] == s["filter"]]
+            lines.append(
+                f"| {label} | {height or '3.5'} | {s['filter']} | {s['frames']} "
+                f"| {100 * s['coverage']:.0f} % ({100 * min(per_frame):.0f}–"
+                f"{100 * max(per_frame):.0f} %) | {100 * s['valid_pixels']:.0f} % "
+                f"| {s['reported_free']} | {s['fn']} | {100 * s['false_free_rate']:.2f} % "
+                f"| {s['precision']:.2f} |"
+            )
+    seconds = time.perf_counter() - t0
+    return "\n".join(lines) + f"\n\nThese runs take {seconds:.0f} s wall time here.\n"
+
+
 def _mesh_sizes(work: Path, workers: int = 1) -> str:
     from .bench_meshes import format_mesh_sizes, run_mesh_size_bench
 
@@ -569,6 +696,8 @@ BLOCKS: dict[str, Block] = {
             f"vcnav sequence data/sequences/{REPLAY_SEQUENCE} --scenario {REPLAY_SCENARIO}",
             _sequence_replay,
         ),
+        Block("real-frames", "vcnav sequence on ../shared/data/depth", _real_frames),
+        Block("sequence-accuracy", "vcnav accuracy on recorded sequences", _sequence_accuracy),
         Block("mesh-sizes", "vcnav_perception.bench_meshes", _mesh_sizes, compared=False),
         Block("covering-spheres", "vcnav_perception.bench_meshes", _covering_spheres),
     )
