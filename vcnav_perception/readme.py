@@ -548,15 +548,27 @@ SEQUENCE_ACCURACY: tuple[tuple[str, str | None, str, str], ...] = (
 )  # fmt: skip
 
 
-def _sequence_accuracy(work: Path, workers: int = 1) -> str:
+def _accuracy_rows(argv: Sequence[str], out: Path) -> list[dict[str, str]]:
+    """``vcnav accuracy ARGV --out OUT -q``; the rows of its ``accuracy.csv``."""
     import contextlib
     import io
+
+    from .cli import main as cli_main
+    from .outputs import read_csv_rows
+
+    command = ["accuracy", *argv, "--out", str(out), "-q"]
+    with contextlib.redirect_stdout(io.StringIO()):
+        code = cli_main(command)
+    if code != 0:
+        raise SystemExit(f"vcnav {' '.join(command)} failed (exit {code})")
+    return read_csv_rows(out / "accuracy.csv")
+
+
+def _sequence_accuracy(work: Path, workers: int = 1) -> str:
     import shlex
     import time
 
     from .accuracy import summarise
-    from .cli import main as cli_main
-    from .outputs import read_csv_rows
     from .resources import builtin_dir
 
     root = _shared_depth()
@@ -572,14 +584,8 @@ def _sequence_accuracy(work: Path, workers: int = 1) -> str:
             path = builtin_dir("data") / "sequences" / source.partition(":")[2]
         else:
             path = root / source
-        out = work / "sequence-accuracy" / str(i)
-        argv = ["accuracy", str(path), *shlex.split(flags), "--out", str(out), "-q"]
-        argv += ["--cone-height", height] if height else []
-        with contextlib.redirect_stdout(io.StringIO()):
-            code = cli_main(argv)
-        if code != 0:
-            raise SystemExit(f"vcnav {' '.join(argv)} failed (exit {code})")
-        rows = read_csv_rows(out / "accuracy.csv")
+        argv = [str(path), *shlex.split(flags), *(["--cone-height", height] if height else [])]
+        rows = _accuracy_rows(argv, work / "sequence-accuracy" / str(i))
         for s in summarise(rows):
             per_frame = [float(r["coverage"]) for r in rows if r["filter"] == s["filter"]]
             lines.append(
@@ -591,6 +597,28 @@ def _sequence_accuracy(work: Path, workers: int = 1) -> str:
             )
     seconds = time.perf_counter() - t0
     return "\n".join(lines) + f"\n\nThese runs take {seconds:.0f} s wall time here.\n"
+
+
+#: The Kinect v1 model's parts one at a time, on the benchmark's frames (``vcnav accuracy``).
+KINECT_PARTS_ARGS = (
+    "fig10_crowd_a --every 10 --seed 0 "
+    "--sensor none,kinect_v1,min_range:0.8,max_range:4,shadow:0.075 --filter none,inpaint"
+)
+
+
+def _kinect_parts(work: Path, workers: int = 1) -> str:
+    import shlex
+
+    from .accuracy import markdown_table, summarise
+
+    rows = summarise(_accuracy_rows(shlex.split(KINECT_PARTS_ARGS), work / "kinect-parts"))
+    columns = (
+        ("sensor", "sensor", "s"), ("preprocessing", "filter", "s"),
+        ("false-free rate", "false_free_rate", ".4f"), ("false free", "fn", "d"),
+        ("reported free", "reported_free", "d"), ("free, reported blocked", "fp", "d"),
+        ("precision", "precision", ".3f"),
+    )  # fmt: skip
+    return markdown_table(rows, columns)
 
 
 def _mesh_sizes(work: Path, workers: int = 1) -> str:
@@ -698,6 +726,7 @@ BLOCKS: dict[str, Block] = {
         ),
         Block("real-frames", "vcnav sequence on ../shared/data/depth", _real_frames),
         Block("sequence-accuracy", "vcnav accuracy on recorded sequences", _sequence_accuracy),
+        Block("kinect-parts", f"vcnav accuracy {KINECT_PARTS_ARGS}", _kinect_parts),
         Block("mesh-sizes", "vcnav_perception.bench_meshes", _mesh_sizes, compared=False),
         Block("covering-spheres", "vcnav_perception.bench_meshes", _covering_spheres),
     )
