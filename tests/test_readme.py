@@ -198,10 +198,10 @@ def test_sequence_accuracy_block_has_not_drifted():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("block", ["demo", "paper"])
+@pytest.mark.parametrize("block", ["demo", "paper", "crossing-example"])
 def test_readme_results_have_not_drifted(block):
     """The README's result tables are what the commands give today (regenerate with
-    ``python -m vcnav_perception.readme --update demo paper``)."""
+    ``python -m vcnav_perception.readme --update demo paper crossing-example``)."""
     from vcnav_perception.readme import check
 
     readme = ROOT / "README.md"

@@ -414,6 +414,30 @@ def _agreement(work: Path, workers: int = 1) -> str:
     return agreement_tables(flights, meshes)
 
 
+#: README's first example: a crossing from both sides, flown through the depth camera.
+CROSSING_EXAMPLE = "crossing/both_sides_v035.yaml"
+
+
+def _crossing_example(work: Path, workers: int = 1) -> str:
+    from .collision import closest_approaches
+    from .resources import builtin_dir
+    from .scenario import load_scenario
+    from .simulation import simulate
+
+    scenario = load_scenario(builtin_dir("data") / "scenarios" / CROSSING_EXAMPLE)
+    result = simulate(scenario, perception="depth")
+    tr = result.trajectory
+    approaches = closest_approaches(
+        scenario.obstacles, scenario.uav.radius, tr["position"], tr["t"]
+    )
+    lines = ["| obstacle | closest approach at [s] | clearance there [m] |", "|---|---|---|"]
+    for obstacle, a in zip(scenario.obstacles, approaches, strict=True):
+        lines.append(f"| `{obstacle.name}` | {a.t:.1f} | {a.surface:.2f} |".replace("-", "−"))
+    summary = result.summary
+    lines += ["", f"Outcome: {summary['outcome']} (`{summary['planner']}` on `depth`)."]
+    return "\n".join(lines) + "\n"
+
+
 #: The README's replay: the shipped recorded flight and the scenario it was flown in.
 REPLAY_SEQUENCE, REPLAY_SCENARIO = "fig08_single_depth", "fig08_single"
 
@@ -727,6 +751,11 @@ BLOCKS: dict[str, Block] = {
         Block("real-frames", "vcnav sequence on ../shared/data/depth", _real_frames),
         Block("sequence-accuracy", "vcnav accuracy on recorded sequences", _sequence_accuracy),
         Block("kinect-parts", f"vcnav accuracy {KINECT_PARTS_ARGS}", _kinect_parts),
+        Block(
+            "crossing-example",
+            f"vcnav simulate data/scenarios/{CROSSING_EXAMPLE} --perception depth",
+            _crossing_example,
+        ),
         Block("mesh-sizes", "vcnav_perception.bench_meshes", _mesh_sizes, compared=False),
         Block("covering-spheres", "vcnav_perception.bench_meshes", _covering_spheres),
     )
