@@ -432,7 +432,8 @@ def _crossing_example(work: Path, workers: int = 1) -> str:
     )
     lines = ["| obstacle | closest approach at [s] | clearance there [m] |", "|---|---|---|"]
     for obstacle, a in zip(scenario.obstacles, approaches, strict=True):
-        lines.append(f"| `{obstacle.name}` | {a.t:.1f} | {a.surface:.2f} |".replace("-", "−"))
+        clearance = f"{a.surface:.2f}".replace("-", "−")
+        lines.append(f"| {obstacle.name} | {a.t:.1f} | {clearance} |")
     summary = result.summary
     lines += ["", f"Outcome: {summary['outcome']} (`{summary['planner']}` on `depth`)."]
     return "\n".join(lines) + "\n"
