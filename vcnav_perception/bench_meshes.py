@@ -11,7 +11,8 @@ mesh-sizes covering-spheres``); the tests assert correctness on smaller cases.
     a library is timed), loads the scenario
     (:func:`~vcnav_perception.scenario.load_scenario`: the mesh file, the covering sphere,
     the start and goal checks), builds both BVHs
-    (:meth:`~vcnav_perception.obstacles.Obstacle.prepare`; FCL's timed apart) and flies
+    (:meth:`~vcnav_perception.obstacles.Obstacle.prepare`; FCL's is then built once more
+    on its own, to time its share) and flies
     ``steps`` steps of ``vcone-modified`` on ``depth``, timing each, and reports its peak
     resident memory (``getrusage``; ``nan`` where the platform has no ``resource``).
 :func:`compare_covering_spheres`
@@ -87,7 +88,7 @@ class MeshSizeRow:
     triangles: int
     #: ``load_scenario`` plus both BVHs, s.
     load_s: float
-    #: Of ``load_s``, the FCL BVH, s.
+    #: Of ``load_s``, the FCL BVH (timed once more on its own), s.
     fcl_s: float
     #: Median of the timed steps, ms.
     step_median_ms: float
@@ -118,14 +119,14 @@ def _measure_scenario(path: str, steps: int) -> dict[str, float | int]:
     logging.disable(logging.WARNING)
     Simulation(load_scenario("fig08_single"), "vcone-modified", "depth").step()
     t0 = time.perf_counter()
-    scenario = load_scenario(path)
-    t1 = time.perf_counter()
+    scenario = load_scenario(path)  # builds FCL's BVH (the start and goal clearance checks)
     for obstacle in scenario.obstacles:
+        obstacle.prepare()  # and Open3D's
+    t1 = time.perf_counter()
+    for obstacle in scenario.obstacles:  # FCL's BVH once more, alone
+        obstacle.__dict__.pop("fcl_geometry", None)
         _ = obstacle.fcl_geometry
     t2 = time.perf_counter()
-    for obstacle in scenario.obstacles:
-        obstacle.prepare()  # the Open3D BVH (FCL's is built already)
-    t3 = time.perf_counter()
     sim = Simulation(scenario, "vcone-modified", "depth")
     times = []
     for _ in range(steps):
@@ -134,7 +135,7 @@ def _measure_scenario(path: str, steps: int) -> dict[str, float | int]:
         times.append(time.perf_counter() - s0)
     return {
         "triangles": sum(len(o.mesh.faces) for o in scenario.obstacles),
-        "load_s": t3 - t0,
+        "load_s": t1 - t0,
         "fcl_s": t2 - t1,
         "step_median_ms": 1e3 * statistics.median(times),
         "peak_rss_mb": _peak_rss_mb(),

@@ -73,8 +73,8 @@ class Limits:
     waypoints: int = 10_000
 
     # -- meshes (obstacles.py) ----------------------------------------------------------
-    #: Most triangles of one obstacle mesh, and over all obstacles of a scenario (about
-    #: 1.2 kB per triangle while a scenario loads; FCL's BVH takes most of the time).
+    #: Most triangles of one obstacle mesh, and over all obstacles of a scenario (README,
+    #: "Limits", measures what triangles cost while a scenario loads).
     mesh_faces: int = 1_500_000
     scenario_faces: int = 1_500_000
     #: Smallest and largest extent of a scaled obstacle mesh (largest side of its box), m.

@@ -195,14 +195,13 @@ def bounding_sphere(points: ArrayLike) -> tuple[FloatArray, float]:
 
     Up to :attr:`~vcnav_perception.limits.Limits.exact_sphere_vertices` points this is
     trimesh's exact ``minimum_nsphere`` (a furthest-site Delaunay triangulation of the
-    convex hull, whose cost grows quickly with the hull's size: 6 s for an ellipsoid of
-    41k vertices, far more for 1.3M triangles). Above, a core-set iteration (Badoiu &
-    Clarkson, "Smaller core-sets for balls", SODA 2003, in its exact "add the farthest
-    points" form): the exact sphere of a small subset (seeded with the extreme points
+    convex hull, whose cost grows quickly with the hull's size: README, "Limits", gives
+    measured times). Above, a core-set iteration (Badoiu & Clarkson, "Smaller core-sets
+    for balls", SODA 2003, in its exact "add the farthest points" form): the exact sphere of a small subset (seeded with the extreme points
     along 13 fixed directions), then the 32 farthest points outside it are added, until
     none is outside or after 16 rounds. The radius is always the largest distance from
     the centre to any point, so the sphere holds every point; it is the minimum sphere
-    whenever the iteration converges (README, "Limits", gives measured sizes).
+    whenever the iteration converges (README, "Limits", compares the two).
     """
     pts = np.asarray(points, dtype=np.float64)
     if len(pts) <= LIMITS.exact_sphere_vertices:
@@ -412,7 +411,8 @@ class Obstacle:
 
     def prepare(self) -> None:
         """Build both BVHs now (FCL builds lazily, Open3D at the first cast), so that the
-        first close approach of a run does not pay for them (a 1.3M-triangle mesh: ~11 s)."""
+        first close approach of a run does not pay for them (seconds for a million
+        triangles: README, "Limits")."""
         o3d = open3d()
         self.raycasting_scene.cast_rays(o3d.core.Tensor(np.zeros((1, 6), dtype=np.float32)))
         _ = self.fcl_geometry
