@@ -197,11 +197,12 @@ def bounding_sphere(points: ArrayLike) -> tuple[FloatArray, float]:
     trimesh's exact ``minimum_nsphere`` (a furthest-site Delaunay triangulation of the
     convex hull, whose cost grows quickly with the hull's size: README, "Limits", gives
     measured times). Above, a core-set iteration (Badoiu & Clarkson, "Smaller core-sets
-    for balls", SODA 2003, in its exact "add the farthest points" form): the exact sphere of a small subset (seeded with the extreme points
-    along 13 fixed directions), then the 32 farthest points outside it are added, until
-    none is outside or after 16 rounds. The radius is always the largest distance from
-    the centre to any point, so the sphere holds every point; it is the minimum sphere
-    whenever the iteration converges (README, "Limits", compares the two).
+    for balls", SODA 2003, in its exact "add the farthest points" form): the exact sphere
+    of a small subset (seeded with the extreme points along 13 fixed directions), then the
+    32 farthest points outside it are added, until none is outside or after 16 rounds.
+    The radius is always the largest distance from the centre to any point, so the sphere
+    holds every point; it is the minimum sphere whenever the iteration converges (README,
+    "Limits", compares the two).
     """
     pts = np.asarray(points, dtype=np.float64)
     if len(pts) <= LIMITS.exact_sphere_vertices:
