@@ -7,8 +7,10 @@ A generated block in README.md looks like::
     <!-- end: demo -->
 
 Each block has a maker that runs the command behind it (``vcnav demo``, ``vcnav run
-paper_figures``, ``vcnav bench step``, ``vcnav run perception_benchmark``) and formats its
-results. ``--update`` rewrites blocks in
+paper_figures``, ``vcnav bench step``, ``vcnav run perception_benchmark``, ``vcnav
+sequence``, ``vcnav accuracy``, or the measurements of :mod:`~vcnav_perception.agreement`
+and :mod:`~vcnav_perception.bench_meshes`) and formats its results; blocks made from the
+third-party frames in ``../shared/data`` need that folder. ``--update`` rewrites blocks in
 place; ``--check`` regenerates them and reports drift: every cell that is not a timing must
 match to its printed precision (outcomes exactly). Timings (columns or lines that say ``ms``
 or ``measured``) are not compared: they depend on the machine, which each timing block names
