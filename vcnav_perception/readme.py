@@ -8,7 +8,10 @@ A generated block in README.md looks like::
 
 Each block has a maker that runs the command behind it (``vcnav demo``, ``vcnav run
 paper_figures``, ``vcnav bench step``, ``vcnav bench sequence``, ``vcnav run
-perception_benchmark``) and formats its results. ``--update`` rewrites blocks in
+perception_benchmark``, ``vcnav sequence``, ``vcnav accuracy``, or the measurements of
+:mod:`~vcnav_perception.agreement` and :mod:`~vcnav_perception.bench_meshes`) and formats
+its results; blocks made from the
+third-party frames in ``../shared/data`` need that folder. ``--update`` rewrites blocks in
 place; ``--check`` regenerates them and reports drift: every cell that is not a timing must
 match to its printed precision (outcomes exactly). Timings (columns or lines that say ``ms``
 or ``measured``) are not compared: they depend on the machine, which each timing block names
@@ -153,7 +156,47 @@ def paper_table(jobs: Sequence[tuple[str, list[dict[str, Any]]]]) -> str:
             if a and b and a["time_to_goal_s"] is not None and b["time_to_goal_s"] is not None:
                 pairs.append(f"{sc} {a['time_to_goal_s']:.1f} / {b['time_to_goal_s']:.1f}")
         lines.append(f"- {job}: " + (", ".join(pairs) if pairs else "none") + ".")
+    lines += ["", "Counted from the runs above (for the claims below):", ""]
+    for job, _ in jobs:
+        lines.append(f"- {job}: " + _paper_facts(job, cells, scenarios, planners))
     return "\n".join(lines) + "\n"
+
+
+def _paper_facts(
+    job: str,
+    cells: dict[tuple[str, str, str], dict[str, Any]],
+    scenarios: Sequence[str],
+    planners: Sequence[str],
+) -> str:
+    """One job's outcomes by planner (the scenarios each collided or was trapped in) and the
+    modified switching rule against the original where both reached the goal."""
+    parts = []
+    for p in planners:
+        runs = [cells[(job, sc, p)] for sc in scenarios if (job, sc, p) in cells]
+        bad = {
+            o: [r["scenario"] for r in runs if r["outcome"] == o]
+            for o in ("collided", "trapped", "timeout")
+        }
+        text = "; ".join(f"{o} in {', '.join(names)}" for o, names in bad.items() if names)
+        parts.append(f"`{p}` {text or 'reached every goal without collision'}")
+    both = [
+        (cells[(job, sc, "vcone")], cells[(job, sc, "vcone-modified")])
+        for sc in scenarios
+        if (job, sc, "vcone") in cells and (job, sc, "vcone-modified") in cells
+    ]
+    both = [(a, b) for a, b in both if a["outcome"] == "reached" and b["outcome"] == "reached"]
+    if both:
+        gain = [a["time_to_goal_s"] - b["time_to_goal_s"] for a, b in both]
+        sooner = sum(g > 0 for g in gain)
+        ratio = [b["mode_switches"] / a["mode_switches"] for a, b in both if a["mode_switches"] > 0]
+        switches = f", with {min(ratio):.1f}–{max(ratio):.1f}× the mode switches" if ratio else ""
+        parts.append(
+            f"where both vision-cone planners reached the goal without collision "
+            f"({len(both)} scenario{'s' * (len(both) != 1)}) the modified rule was sooner "
+            f"in {sooner}, by "
+            f"{min(gain):.1f} to {max(gain):.1f} s{switches}"
+        )
+    return "; ".join(parts) + "."
 
 
 def _crossing(work: Path, workers: int = 1) -> str:
@@ -332,6 +375,66 @@ def _montecarlo(work: Path, workers: int = 1) -> str:
     )
 
 
+#: The README's held-out check of the predictive cones: random crossers (and small crowds)
+#: from a seed no setting was chosen on, each episode flown with and without prediction.
+PREDICTION_MONTECARLO_ARGS = (
+    "--episodes 100 --planners vcone,vcone-modified --perception depth "
+    "--sweep prediction=none,tracked --crowd 0,3 --crossers 1,2 --speed 0.5,1 --seed 1 "
+    "--workers 2"
+)
+
+
+def _montecarlo_prediction(work: Path, workers: int = 1) -> str:
+    import contextlib
+    import io
+    import shlex
+    import time
+
+    from .cli import main as cli_main
+    from .montecarlo import EPISODES
+    from .montecarlo_report import format_results, group_stats
+    from .resume import JsonLines
+    from .stats import paired
+
+    out = work / "montecarlo-prediction"
+    load0 = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    argv = ["montecarlo", *shlex.split(PREDICTION_MONTECARLO_ARGS), "--out", str(out), "-q"]
+    with contextlib.redirect_stdout(io.StringIO()):
+        code = cli_main(argv)
+    if code != 0:
+        raise SystemExit(f"vcnav montecarlo {PREDICTION_MONTECARLO_ARGS} failed (exit {code})")
+    seconds = time.perf_counter() - t0
+    lines = list(JsonLines(out / EPISODES).read())
+    reached: dict[tuple[str, str], dict[int, bool]] = {}
+    for line in lines:
+        if line.get("error") is None:
+            key = (line["planner"], line["prediction"])
+            reached.setdefault(key, {})[line["episode"]] = line["outcome"] == "reached"
+    rows = [
+        "| planner | A | B | episodes | both reach | only A | only B | neither | McNemar exact p |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for planner, prediction in reached:
+        if prediction == "none" or (planner, "none") not in reached:
+            continue
+        a, b = reached[(planner, "none")], reached[(planner, prediction)]
+        common = sorted(set(a) & set(b))
+        pair = paired([a[e] for e in common], [b[e] for e in common])
+        rows.append(
+            f"| {planner} | none | {prediction} | {pair.n} | {pair.both} | {pair.only_a} | "
+            f"{pair.only_b} | {pair.neither} | {pair.p_value:.3g} |"
+        )
+    return (
+        format_results(group_stats(lines))
+        + "\nPaired on the same episodes, `prediction: none` (A) against each prediction (B), "
+        "success = reached the goal without collision:\n\n"
+        + "\n".join(rows)
+        + f"\n\n`vcnav montecarlo {PREDICTION_MONTECARLO_ARGS}` took {seconds / 60:.1f} min "
+        f"wall time here (load average {load0:.1f} at the start). {machine_line()}\n"
+    )
+
+
 def _scaling(work: Path, workers: int = 1) -> str:
     from .bench_scaling import format_scaling, run_scaling_bench
 
@@ -388,6 +491,281 @@ def sequence_speed_text(
         f"{load[0]:.1f} at the start, {load[1]:.1f} at the end (the machine is shared with "
         f"other jobs). {machine_line()}\n"
     )
+
+
+def _agreement(work: Path, workers: int = 1) -> str:
+    from .agreement import (
+        AGREEMENT_SCENARIOS,
+        agreement_tables,
+        bundle_agreement,
+        bundle_test_meshes,
+        flight_agreement,
+    )
+    from .resources import builtin_scenario
+    from .scenario import load_scenario
+
+    flights = []
+    for name in AGREEMENT_SCENARIOS:
+        scenario = load_scenario(builtin_scenario(name))
+        for clearance in (0.0, scenario.clearance):
+            flights.append(flight_agreement(scenario.with_overrides(clearance=clearance)))
+    meshes = [bundle_agreement(mesh, name=name) for name, mesh in bundle_test_meshes().items()]
+    return agreement_tables(flights, meshes)
+
+
+#: README's first example: a crossing from both sides, flown through the depth camera.
+CROSSING_EXAMPLE = "crossing/both_sides_v035.yaml"
+
+
+def _crossing_example(work: Path, workers: int = 1) -> str:
+    from .collision import closest_approaches
+    from .resources import builtin_dir
+    from .scenario import load_scenario
+    from .simulation import simulate
+
+    scenario = load_scenario(builtin_dir("data") / "scenarios" / CROSSING_EXAMPLE)
+    result = simulate(scenario, perception="depth")
+    tr = result.trajectory
+    approaches = closest_approaches(
+        scenario.obstacles, scenario.uav.radius, tr["position"], tr["t"]
+    )
+    lines = ["| obstacle | closest approach at [s] | clearance there [m] |", "|---|---|---|"]
+    for obstacle, a in zip(scenario.obstacles, approaches, strict=True):
+        clearance = f"{a.surface:.2f}".replace("-", "−")
+        lines.append(f"| {obstacle.name} | {a.t:.1f} | {clearance} |")
+    summary = result.summary
+    lines += ["", f"Outcome: {summary['outcome']} (`{summary['planner']}` on `depth`)."]
+    return "\n".join(lines) + "\n"
+
+
+#: The README's replay: the shipped recorded flight and the scenario it was flown in.
+REPLAY_SEQUENCE, REPLAY_SCENARIO = "fig08_single_depth", "fig08_single"
+
+
+def _sequence_replay(work: Path, workers: int = 1) -> str:
+    from .outputs import read_csv_rows
+    from .resources import builtin_dir
+    from .sequences.job import sequence_job
+
+    seq = builtin_dir("data") / "sequences" / REPLAY_SEQUENCE
+    runs = []
+    for label, zero in (
+        ("as recorded (`zero: far`, `camera.yaml`)", None),
+        ("`--zero unknown`", "unknown"),
+    ):
+        out = work / "replay" / (zero or "recorded")
+        values = {"path": str(seq), "scenario": REPLAY_SCENARIO, "zero": zero, "out": str(out)}
+        sequence_job({**values, "plots": False}).run()
+        runs.append((label, read_csv_rows(out / "frames.csv")))
+    return replay_table(runs, read_csv_rows(seq / "flight" / "trajectory.csv"))
+
+
+def replay_table(
+    runs: Sequence[tuple[str, Sequence[dict[str, str]]]], flight: Sequence[dict[str, str]]
+) -> str:
+    """Per replay (a label and its ``frames.csv`` rows): frames per mode, and how many have
+    the mode, and the mode and cone, of the flight's ``trajectory.csv`` row at the same time;
+    then the times of the first replay's avoidance frames."""
+    at = {round(float(r["t"]), 6): r for r in flight}
+    modes = ("destination", "avoidance", "fallback", "invalid")
+    lines = [
+        "| reading | frames | " + " | ".join(modes) + " | mode as flown | mode and cone as flown |",
+        "|---|---|" + "---|" * len(modes) + "---|---|",
+    ]
+    for label, rows in runs:
+        flown = [at.get(round(float(r["timestamp"]), 6)) for r in rows]
+        same = [f is not None and f["mode"] == r["mode"] for r, f in zip(rows, flown, strict=True)]
+        cone = [
+            s and f is not None and f["cone"] == r["cone"]
+            for s, r, f in zip(same, rows, flown, strict=True)
+        ]
+        counts = [sum(r["mode"] == m for r in rows) for m in modes]
+        lines.append(
+            f"| {label} | {len(rows)} | "
+            + " | ".join(map(str, counts))
+            + f" | {sum(same)} | {sum(cone)} |"
+        )
+    avoiding = [f"{float(r['timestamp']):.1f}" for r in runs[0][1] if r["mode"] == "avoidance"]
+    lines += ["", f"Avoidance frames of the first row at t = {', '.join(avoiding) or 'none'} s."]
+    return "\n".join(lines) + "\n"
+
+
+def shared_data() -> Path | None:
+    """The third-party reference data (``shared/data`` beside the repository or one of its
+    parent folders), or ``None``; blocks made from it cannot be made without it."""
+    for folder in Path(__file__).resolve().parents[1:]:
+        if (folder / "shared" / "data" / "depth").is_dir():
+            return folder / "shared" / "data"
+    return None
+
+
+def _shared_depth() -> Path:
+    data = shared_data()
+    if data is None:
+        raise SystemExit("this block reads the third-party frames in ../shared/data/depth")
+    return data / "depth"
+
+
+#: Real frames of ``../shared/data/depth`` run through ``vcnav sequence`` (default settings):
+#: label, folder or glob, reading flags.
+REAL_SEQUENCES: tuple[tuple[str, str, dict[str, Any]], ...] = (
+    ("slambook2 ch5: Kinect, 5 keyframes, `pose.txt`", "slambook2_ch5_rgbd",
+     {"format": "dir", "intrinsics": "518.0,519.0,325.5,253.5", "depth_scale": 1000}),
+    ("ICL-NUIM living room: synthetic, negative `fy`", "synthetic_iclnuim_livingroom_slambook2",
+     {"intrinsics": "481.2,-480.0,319.5,239.5", "depth_scale": 5000}),
+    ("TUM freiburg2 single frames (desk)", "tum_single_frames/slambook2_ch7_*_depth.png",
+     {"intrinsics": "520.9,521.0,325.1,249.7", "depth_scale": 5000}),
+    ("TUM freiburg3 single frame", "tum_single_frames/open3d_TUM_depth.png",
+     {"intrinsics": "535.4,539.2,320.1,247.6", "depth_scale": 5000}),
+)  # fmt: skip
+
+
+def _real_frames(work: Path, workers: int = 1) -> str:
+    import math
+
+    from .outputs import read_csv_rows
+    from .sequences.job import sequence_job
+
+    root = _shared_depth()
+    modes = ("destination", "avoidance", "fallback", "invalid")
+    lines = [
+        "| sequence | frames | valid pixels | " + " | ".join(modes) + " |",
+        "|---|---|---|" + "---|" * len(modes),
+    ]
+    for i, (label, path, flags) in enumerate(REAL_SEQUENCES):
+        out = work / "real" / str(i)
+        sequence_job({"path": str(root / path), "out": str(out), "plots": False, **flags}).run()
+        rows = read_csv_rows(out / "frames.csv")
+        valid = [100.0 * float(r["valid_fraction"]) for r in rows]
+        shown = (
+            f"{min(valid):.0f} %"
+            if round(min(valid)) == round(max(valid))
+            else (f"{min(valid):.0f}–{max(valid):.0f} %")
+        )
+        counts = [str(sum(r["mode"] == m for r in rows)) for m in modes]
+        lines.append(f"| {label} | {len(rows)} | {shown} | " + " | ".join(counts) + " |")
+    label, path, flags = REAL_SEQUENCES[0]
+    out = work / "real" / "motion"
+    values = {"path": str(root / path), "out": str(out), "plots": False, "heading": "motion"}
+    sequence_job({**values, **flags}).run()
+    offsets = [
+        math.degrees(math.acos(float(r["heading_cam_z"])))
+        for r in read_csv_rows(out / "frames.csv")[1:]  # the first frame has no motion
+    ]
+    lines += [
+        "",
+        f"With `--heading motion`, the cone axis of slambook2's frames 2–"
+        f"{len(offsets) + 1} is {min(offsets):.0f}–{max(offsets):.0f}° off the optical axis.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+#: README's ``vcnav accuracy`` runs on recorded sequences: label, cone height (None: the
+#: default), source (a folder of ``../shared/data/depth`` or a built-in recording) and flags.
+SEQUENCE_ACCURACY: tuple[tuple[str, str | None, str, str], ...] = (
+    ("slambook2 ch5", "1.5", "slambook2_ch5_rgbd",
+     "--format dir --intrinsics 518,519,325.5,253.5 --depth-scale 1000 "
+     "--filter none,median,close,inpaint,inpaint+median"),
+    ("slambook2 ch5", None, "slambook2_ch5_rgbd",
+     "--format dir --intrinsics 518,519,325.5,253.5 --depth-scale 1000"),
+    ("fig08_single_depth (moving ball)", None, "builtin:fig08_single_depth", ""),
+)  # fmt: skip
+
+
+def _accuracy_rows(argv: Sequence[str], out: Path) -> list[dict[str, str]]:
+    """``vcnav accuracy ARGV --out OUT -q``; the rows of its ``accuracy.csv``."""
+    import contextlib
+    import io
+
+    from .cli import main as cli_main
+    from .outputs import read_csv_rows
+
+    command = ["accuracy", *argv, "--out", str(out), "-q"]
+    with contextlib.redirect_stdout(io.StringIO()):
+        code = cli_main(command)
+    if code != 0:
+        raise SystemExit(f"vcnav {' '.join(command)} failed (exit {code})")
+    return read_csv_rows(out / "accuracy.csv")
+
+
+def _sequence_accuracy(work: Path, workers: int = 1) -> str:
+    import shlex
+    import time
+
+    from .accuracy import summarise
+    from .resources import builtin_dir
+
+    root = _shared_depth()
+    lines = [
+        "| sequence | cone height [m] | preprocessing | frames | covered boundaries "
+        "(per frame) | valid pixels | reported free | false free | false-free rate "
+        "| precision |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    t0 = time.perf_counter()
+    for i, (label, height, source, flags) in enumerate(SEQUENCE_ACCURACY):
+        if source.startswith("builtin:"):
+            path = builtin_dir("data") / "sequences" / source.partition(":")[2]
+        else:
+            path = root / source
+        argv = [str(path), *shlex.split(flags), *(["--cone-height", height] if height else [])]
+        rows = _accuracy_rows(argv, work / "sequence-accuracy" / str(i))
+        for s in summarise(rows):
+            per_frame = [float(r["coverage"]) for r in rows if r["filter"] == s["filter"]]
+            lines.append(
+                f"| {label} | {height or '3.5'} | {s['filter']} | {s['frames']} "
+                f"| {100 * s['coverage']:.0f} % ({100 * min(per_frame):.0f}–"
+                f"{100 * max(per_frame):.0f} %) | {100 * s['valid_pixels']:.0f} % "
+                f"| {s['reported_free']} | {s['fn']} | {100 * s['false_free_rate']:.2f} % "
+                f"| {s['precision']:.2f} |"
+            )
+    seconds = time.perf_counter() - t0
+    return "\n".join(lines) + f"\n\nThese runs take {seconds:.0f} s wall time here.\n"
+
+
+#: The Kinect v1 model's parts one at a time, on the benchmark's frames (``vcnav accuracy``).
+KINECT_PARTS_ARGS = (
+    "fig10_crowd_a --every 10 --seed 0 "
+    "--sensor none,kinect_v1,min_range:0.8,max_range:4,shadow:0.075 --filter none,inpaint"
+)
+
+
+def _kinect_parts(work: Path, workers: int = 1) -> str:
+    import shlex
+
+    from .accuracy import markdown_table, summarise
+
+    rows = summarise(_accuracy_rows(shlex.split(KINECT_PARTS_ARGS), work / "kinect-parts"))
+    columns = (
+        ("sensor", "sensor", "s"), ("preprocessing", "filter", "s"),
+        ("false-free rate", "false_free_rate", ".4f"), ("false free", "fn", "d"),
+        ("reported free", "reported_free", "d"), ("free, reported blocked", "fp", "d"),
+        ("precision", "precision", ".3f"),
+    )  # fmt: skip
+    return markdown_table(rows, columns)
+
+
+def _mesh_sizes(work: Path, workers: int = 1) -> str:
+    from .bench_meshes import format_mesh_sizes, run_mesh_size_bench
+
+    return format_mesh_sizes(run_mesh_size_bench()) + f"\n{machine_line()}\n"
+
+
+def _covering_spheres(work: Path, workers: int = 1) -> str:
+    from .bench_meshes import (
+        compare_covering_spheres,
+        covering_sphere_cases,
+        ellipsoid_mesh,
+        format_covering_spheres,
+    )
+
+    rows = [
+        compare_covering_spheres(m.vertices, name=n) for n, m in covering_sphere_cases().items()
+    ]
+    big = ellipsoid_mesh(8)  # the exact sphere would take minutes
+    name = f"ellipsoid, {len(big.vertices):,} vertices ({len(big.faces):,} triangles)"
+    rows.append(compare_covering_spheres(big.vertices, name=name, exact=False))
+    return format_covering_spheres(rows) + f"\n{machine_line()}\n"
 
 
 #: (sensor, noise scale, preprocessing) of the perception benchmark shown in README.
@@ -457,9 +835,30 @@ BLOCKS: dict[str, Block] = {
         Block("crossing", "vcnav run crossing", _crossing),
         Block("bench-step", "vcnav bench step", _bench, compared=False),
         Block("montecarlo", f"vcnav montecarlo {MONTECARLO_ARGS}", _montecarlo),
+        Block(
+            "montecarlo-prediction",
+            f"vcnav montecarlo {PREDICTION_MONTECARLO_ARGS}",
+            _montecarlo_prediction,
+        ),
         Block("scaling", "vcnav bench scaling", _scaling, compared=False),
         Block("sequence-speed", "vcnav bench sequence", _sequence_speed, compared=False),
         Block("accuracy", "vcnav run perception_benchmark", _accuracy),
+        Block("agreement", "vcnav_perception.agreement on fig08, fig10, fig12-d", _agreement),
+        Block(
+            "sequence-replay",
+            f"vcnav sequence data/sequences/{REPLAY_SEQUENCE} --scenario {REPLAY_SCENARIO}",
+            _sequence_replay,
+        ),
+        Block("real-frames", "vcnav sequence on ../shared/data/depth", _real_frames),
+        Block("sequence-accuracy", "vcnav accuracy on recorded sequences", _sequence_accuracy),
+        Block("kinect-parts", f"vcnav accuracy {KINECT_PARTS_ARGS}", _kinect_parts),
+        Block(
+            "crossing-example",
+            f"vcnav simulate data/scenarios/{CROSSING_EXAMPLE} --perception depth",
+            _crossing_example,
+        ),
+        Block("mesh-sizes", "vcnav_perception.bench_meshes", _mesh_sizes, compared=False),
+        Block("covering-spheres", "vcnav_perception.bench_meshes", _covering_spheres),
     )
 }
 
@@ -506,19 +905,23 @@ def drift(old: str, new: str) -> list[str]:
     return problems
 
 
-def _run(names: Sequence[str], workers: int = 1) -> dict[str, str]:
+def _run(names: Sequence[str], workers: int = 1, work: Path | None = None) -> dict[str, str]:
     unknown = [n for n in names if n not in BLOCKS]
     if unknown:
         raise SystemExit(f"unknown block(s) {unknown}; known: {', '.join(BLOCKS)}")
-    with tempfile.TemporaryDirectory(prefix="vcnav-readme-") as work:
-        return {name: BLOCKS[name].make(Path(work), workers) for name in names}
+    if work is not None:  # kept: the runs behind the blocks, for a look
+        work.mkdir(parents=True, exist_ok=True)
+        return {name: BLOCKS[name].make(work, workers) for name in names}
+    with tempfile.TemporaryDirectory(prefix="vcnav-readme-") as scratch:
+        return {name: BLOCKS[name].make(Path(scratch), workers) for name in names}
 
 
-def update(readme: Path, names: Sequence[str], workers: int = 1) -> None:
-    """Regenerate the blocks ``names`` and write them into ``readme``."""
+def update(readme: Path, names: Sequence[str], workers: int = 1, work: Path | None = None) -> None:
+    """Regenerate the blocks ``names`` and write them into ``readme`` (the runs behind them
+    in ``work``, else in a temporary folder)."""
     from .files import atomic_write_text
 
-    made = _run(names, workers)
+    made = _run(names, workers, work)
     text = readme.read_text(encoding="utf-8")
 
     def replace(m: re.Match[str]) -> str:
@@ -531,13 +934,15 @@ def update(readme: Path, names: Sequence[str], workers: int = 1) -> None:
     atomic_write_text(readme, _BLOCK.sub(replace, text))
 
 
-def check(readme: Path, names: Sequence[str], workers: int = 1) -> dict[str, list[str]]:
+def check(
+    readme: Path, names: Sequence[str], workers: int = 1, work: Path | None = None
+) -> dict[str, list[str]]:
     """Regenerate the blocks ``names`` and return their drift from ``readme`` (empty: none)."""
     blocks = read_blocks(readme.read_text(encoding="utf-8"))
     uncompared = [n for n in names if n in BLOCKS and not BLOCKS[n].compared]
     if uncompared:
         raise SystemExit(f"block(s) {', '.join(uncompared)} hold timings only; nothing to check")
-    made = _run(names, workers)
+    made = _run(names, workers, work)
     return {
         name: drift(blocks[name], text) if name in blocks else ["not in README"]
         for name, text in made.items()
@@ -555,11 +960,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--workers", type=int, default=1,
         help="processes flying a pipeline's runs (paper, crossing; the same results)",
     )  # fmt: skip
+    parser.add_argument(
+        "--work", type=Path, default=None,
+        help="keep the runs behind the blocks in this folder (default: a temporary one)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     if args.update:
-        update(args.readme, args.blocks, args.workers)
+        update(args.readme, args.blocks, args.workers, args.work)
         return 0
-    problems = check(args.readme, args.blocks, args.workers)
+    problems = check(args.readme, args.blocks, args.workers, args.work)
     for name, lines in problems.items():
         for line in lines:
             print(f"{name}: {line}", file=sys.stderr)
