@@ -902,3 +902,17 @@ def test_icl_nuim_negative_fy_is_the_flipped_positive_camera() -> None:
     np.testing.assert_array_equal(a.free, b.free)
     np.testing.assert_allclose(a.range, b.range, rtol=1e-6)
     assert a.known.all()  # a noise-free render has no holes
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (3, 1), (4, 1), (5, 1), (1, 4), (2, 3)])
+def test_integer_depth_keeps_its_shape_and_values(shape) -> None:
+    """Every shape converts alike (OpenCV would take a one-column image for a scalar)."""
+    from vcnav_perception.depth_io import depth_from_raw
+
+    raw = np.arange(1, 1 + int(np.prod(shape)), dtype=np.uint16).reshape(shape) * 1000
+    raw.flat[0] = 0
+    z = depth_from_raw(raw, 1000.0, zero="far")
+    assert z.shape == shape and z.dtype == np.float32
+    expected = raw.astype(np.float64) / 1000.0
+    expected.flat[0] = np.inf
+    np.testing.assert_allclose(z, expected, rtol=1e-7)

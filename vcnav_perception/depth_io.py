@@ -202,12 +202,13 @@ def depth_from_raw(
                 file=file,
             )
         depth: DepthImage
-        if raw.dtype in (np.uint8, np.uint16, np.int16, np.int32):
-            # OpenCV converts and scales in one vectorised pass (the fastest here by ~2x)
+        if raw.dtype in (np.uint8, np.uint16, np.int16, np.int32) and raw.shape[1] > 1:
+            # OpenCV converts and scales in one vectorised pass (the fastest here by ~2x);
+            # not for one-column images, which OpenCV takes for a scalar (1x1 gave 4x1)
             depth = np.asarray(
                 cv2.multiply(raw, 1.0, scale=1.0 / factor, dtype=cv2.CV_32F), dtype=np.float32
             )
-        else:  # dtypes OpenCV does not take (uint32, 64-bit)
+        else:  # dtypes OpenCV does not take (uint32, 64-bit), one-column images
             depth = (raw / factor).astype(np.float32)
         np.copyto(depth, fill, where=raw == 0)  # copyto: fast for dense masks (no-return skies)
         if invalid is not None:
