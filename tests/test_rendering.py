@@ -482,3 +482,44 @@ def test_culling_never_changes_the_image(offset, yaw, size, flip) -> None:
         DepthRenderer(obstacles, camera).render(pose, 0.0),
         render_depth(obstacles.world_meshes(0.0), camera, pose),
     )
+
+
+@settings(deadline=None, max_examples=60)
+@given(
+    offset=st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-2, 2)),
+    angles=st.tuples(st.floats(-180, 180), st.floats(-90, 90), st.floats(-180, 180)),
+    size=st.tuples(st.floats(0.05, 4.0), st.floats(0.05, 4.0), st.floats(0.05, 4.0)),
+)
+@example(offset=(0.0, 0.0, 0.1), angles=(0.0, 0.0, 0.0), size=(1.0, 1.0, 1.0))  # holds the camera
+@example(offset=(1.0, 0.0, 0.0), angles=(0.0, 0.0, 0.0), size=(0.4, 0.4, 6.0))  # abeam pillar
+@example(offset=(2.0, 0.0, 0.0), angles=(0.0, 0.0, 0.0), size=(3.8, 3.0, 3.0))  # a wall beside
+def test_a_box_reaching_behind_the_camera_is_bounded_by_its_clipped_outline(
+    offset, angles, size
+) -> None:
+    """A body box that reaches behind the camera is clipped to the view frustum before its
+    outline is taken: the rectangle must hold every pixel whose centre ray meets the box
+    (brute force, float64 slab test over every pixel)."""
+    box = Obstacle(
+        "box",
+        body_mesh(make_primitive("box"), list(size)),
+        Static(np.asarray(offset, dtype=float)),
+        rotation_from_euler_deg(list(angles)),
+    )
+    renderer = DepthRenderer(ObstacleSet([box]), SMALL)
+    pose = camera_pose([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+    lo, hi = box.mesh.bounds  # (inside the covering sphere, which bounds the pixels too)
+    rays = SMALL.pixel_rays.reshape(-1, 3) @ (box.rotation.T @ pose[:3, :3]).T  # body frame
+    origin = box.rotation.T @ (pose[:3, 3] - box.translation(0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1, t2 = (lo - origin) / rays, (hi - origin) / rays
+        near = np.nanmax(np.minimum(t1, t2), axis=1)
+        far = np.nanmin(np.maximum(t1, t2), axis=1)
+    meets = ((far >= near) & (far >= 0.0)).reshape(SMALL.shape)
+    visits = list(renderer._visits(pose, 0.0, np.inf))
+    if not visits:
+        assert not meets.any()
+        return
+    v0, v1, u0, u1 = visits[0].bounds
+    inside = np.zeros(SMALL.shape, dtype=bool)
+    inside[v0:v1, u0:u1] = True
+    assert not np.any(meets & ~inside)

@@ -46,12 +46,44 @@ Moving obstacles without rebuilding a BVH (:class:`DepthRenderer`)
     every pixel ray is moved into the body frame and only those that meet the mesh's
     body-frame bounding box (slab test) are cast. The rectangle is widened by one pixel on
     each side and the box by ``1e-5`` of its size, which absorbs rounding (and Open3D's
-    float32 vertices).
+    float32 vertices). Before any per-pixel work, an obstacle whose body box lies wholly
+    outside one plane of the view frustum (:func:`frustum_planes`) is skipped.
+
+Scan-only frames (:meth:`DepthRenderer.render_window`)
+    A cone scan at clearance ``rho > 0`` reads a pixel only through its surface point ``p``
+    (range ``r = |p|``, angle ``gamma`` from the cone axis ``a``): is ``p`` within ``rho`` of
+    a boundary segment ``0 .. l d`` (``|d| = 1``, ``angle(d, a) <= theta_max``, ``l <=
+    l_max``)? For ``r > rho``, with ``delta = angle(p, d)``, the distance to the segment is
+    at least ``r sin(delta)`` when ``delta <= 90 deg`` and at least ``r`` otherwise, so
+    blocking needs ``delta <= asin(rho / r)``, hence (triangle inequality between directions)
+
+        gamma <= theta_max + asin(rho / r),     and     r <= l_max + rho = reach.
+
+    ``r`` is not known before the pixel is rendered, but every surface point of obstacle
+    ``j`` has ``r >= g_j``, the larger of its covering-sphere gap ``|c_j| - R_j`` and the
+    distance from the camera centre to its body box (both less a float32 pad). With ``g``
+    the least ``g_j`` over the obstacles that can show within reach (in the frustum,
+    ``g_j <= reach``), ``asin`` decreasing in ``r`` gives: every pixel that can block lies
+    within
+
+        W = theta_max + asin(min(1, rho / g))
+
+    of ``a``, the whole image when ``g <= rho`` (a point within ``rho`` of the apex blocks
+    every boundary wherever it is seen). The window is per frame because it must be: a
+    fixed ``W`` misses surfaces close beside the cone. Only the pixels within ``W`` are
+    cast, only against the obstacles with ``g_j <= reach``, and a hit farther than
+    ``reach`` reads ``+inf`` (the cut is monotone, so it commutes with the per-pixel
+    minimum: what a pixel reads is its first hit if that is within reach, else ``+inf``).
+    The boundaries' own pixels (their nearest pixel and bilinear corners: a scan reads
+    their depth, hence their ``range``, at any distance) are rendered as in the full frame,
+    against every obstacle out to the sensor's ``max_range``. At ``rho = 0`` they are all a
+    scan reads. Every other pixel is ``NaN`` (not rendered, :class:`~.frames.ScanWindow`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -62,7 +94,8 @@ from numpy.typing import ArrayLike, NDArray
 from ._open3d import open3d, raycasting_scene
 from .camera import PinholeCamera
 from .errors import InputError
-from .obstacles import ObstacleSet
+from .frames import ScanWindow
+from .obstacles import Obstacle, ObstacleSet
 
 __all__ = [
     "DepthRenderer",
@@ -71,6 +104,7 @@ __all__ = [
     "as_trimesh",
     "render_depth",
     "sphere_pixel_bounds",
+    "window_angle",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -312,10 +346,12 @@ class DepthRenderer:
         self._rays = np.ascontiguousarray(camera.pixel_rays, dtype=np.float32)  # (H, W, 3)
         # body-frame bounding boxes, padded against float32 rounding, and their corners
         self._boxes = []
+        self._pads = []
         for obstacle in obstacles:
             lo, hi = np.asarray(obstacle.mesh.bounds, dtype=np.float64)
             pad = 1e-5 * float(np.max(hi - lo)) + 1e-6
             self._boxes.append((lo - pad, hi + pad))
+            self._pads.append(pad)
         self._corners = [
             np.array(
                 [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
@@ -323,7 +359,112 @@ class DepthRenderer:
             for lo, hi in self._boxes
         ]
         self._frustum = frustum_planes(camera)
+        # the frustum's 4 edges: rays through the image's outer corners (camera frame)
+        su = ((-0.5 - camera.cx) / camera.fx, (camera.width - 0.5 - camera.cx) / camera.fx)
+        sv = ((-0.5 - camera.cy) / camera.fy, (camera.height - 0.5 - camera.cy) / camera.fy)
+        self._frustum_edges = np.array([[x, y, 1.0] for x in su for y in sv])
         self.last_rays_cast = 0
+
+    def _visits(self, pose: FloatArray, t: float, max_depth: float) -> Iterator[_Visit]:
+        """The obstacles that can show in the image at ``t`` (z-depth <= ``max_depth``),
+        after the cheap culls (module docstring), with what casting into them needs."""
+        r_wc, origin = pose[:3, :3], pose[:3, 3]
+        items = zip(self.obstacles, self._boxes, self._corners, self._pads, strict=True)
+        for obstacle, box, corners, pad in items:
+            center = r_wc.T @ (obstacle.sphere_center(t) - origin)
+            if center[2] - obstacle.radius > max_depth:
+                continue
+            bounds = sphere_pixel_bounds(center, obstacle.radius, self.camera)
+            if bounds is None:
+                continue
+            # the body box in the camera frame: outside the view frustum -> nothing to cast
+            box_cam = (corners @ obstacle.rotation.T + (obstacle.translation(t) - origin)) @ r_wc
+            if np.any(np.all(box_cam @ self._frustum.T < 0.0, axis=0)):
+                continue
+            cam_to_body = obstacle.rotation.T @ r_wc
+            o_body = obstacle.rotation.T @ (origin - obstacle.translation(t))
+            in_front = bool(np.all(box_cam[:, 2] > 0.0))
+            # the box's outline bounds the mesh too; a box reaching behind the camera is
+            # first clipped to the frustum (else its outline is unbounded)
+            box_bounds = (
+                _points_pixel_bounds(box_cam, self.camera)
+                if in_front
+                else self._clipped_box_bounds(box_cam, cam_to_body, o_body, box)
+            )
+            tight = None if box_bounds is None else _intersect(bounds, box_bounds)
+            if tight is None:
+                continue
+            lo, hi = box
+            box_gap = float(np.linalg.norm(np.maximum(np.maximum(lo - o_body, o_body - hi), 0.0)))
+            sphere_gap = float(np.linalg.norm(center)) - obstacle.radius - pad
+            yield _Visit(
+                obstacle=obstacle,
+                bounds=tight,
+                cam_to_body=cam_to_body.astype(np.float32),
+                origin=o_body,
+                box=box,
+                slab=not in_front,
+                gap=max(sphere_gap, box_gap),
+            )
+
+    def _clipped_box_bounds(
+        self,
+        box_cam: FloatArray,
+        cam_to_body: FloatArray,
+        o_body: FloatArray,
+        box: tuple[FloatArray, FloatArray],
+    ) -> tuple[int, int, int, int] | None:
+        """Pixel rectangle of a body box that reaches behind the camera, clipped to the view
+        frustum (a convex polytope): the outline of the vertices of box and frustum, which
+        are the box corners inside the frustum, the box edges' crossings of the frustum's
+        planes and the frustum edges' entries into and exits from the box (a perspective
+        projection maps a convex polytope onto the hull of its vertices' images). The whole
+        image when the box holds the camera centre; ``None`` when it misses the frustum."""
+        lo, hi = box
+        if np.all(o_body >= lo) and np.all(o_body <= hi):
+            return (0, self.camera.height, 0, self.camera.width)
+        planes = self._frustum
+        side = box_cam @ planes.T  # (8, 4) signed distances (times |n|)
+        a, b = box_cam[_BOX_EDGES[:, 0]], box_cam[_BOX_EDGES[:, 1]]  # (12, 3)
+        da, db = side[_BOX_EDGES[:, 0]], side[_BOX_EDGES[:, 1]]  # (12, 4)
+        cross = da * db < 0.0  # the edge crosses the plane
+        s = np.where(cross, da, 0.0) / np.where(cross, da - db, 1.0)
+        crossings = (a[:, None] + s[..., None] * (b - a)[:, None])[cross]
+        rays = self._frustum_edges  # (4, 3) camera frame
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d_body = rays @ cam_to_body.T
+            t1, t2 = (lo - o_body) / d_body, (hi - o_body) / d_body
+            t_in = np.max(np.minimum(t1, t2), axis=1)
+            t_out = np.min(np.maximum(t1, t2), axis=1)
+        meets = (t_out >= t_in) & (t_out >= 0.0)
+        entries = rays[meets] * np.maximum(t_in[meets], 0.0)[:, None]
+        exits = rays[meets] * t_out[meets][:, None]
+        points = np.vstack([box_cam, crossings, entries, exits])
+        points = points[np.all(np.isfinite(points), axis=1)]
+        # keep what is in the frustum, generously: dropping a vertex would cut the outline
+        scale = 1e-9 * (np.linalg.norm(points, axis=1) + 1.0)
+        points = points[np.all(points @ planes.T >= -scale[:, None], axis=1)]
+        if len(points) == 0:
+            return None
+        if points[:, 2].min() <= 1e-9:  # at the camera centre: any direction
+            return (0, self.camera.height, 0, self.camera.width)
+        return _points_pixel_bounds(points, self.camera)
+
+    def _hits(self, visit: _Visit, rays: NDArray[np.float32]) -> DepthImage:
+        """First hits of camera-frame pixel rays (K, 3) (``z = 1``) on one obstacle : (K,)
+        float32 z-depth, ``inf`` for a miss; with ``visit.slab`` only the rays that meet its
+        box are cast."""
+        body = rays @ visit.cam_to_body.T
+        scene = visit.obstacle.raycasting_scene
+        if not visit.slab:
+            self.last_rays_cast += len(body)
+            return _cast(scene, visit.origin, body)
+        hits = np.full(len(body), np.inf, dtype=np.float32)
+        sel = np.flatnonzero(_rays_meet_box(visit.origin, body, *visit.box))
+        if sel.size:
+            hits[sel] = _cast(scene, visit.origin, body[sel])
+            self.last_rays_cast += sel.size
+        return hits
 
     def render(
         self,
@@ -351,47 +492,179 @@ class DepthRenderer:
         """
         pose = check_pose(T_world_cam)
         lo, hi = check_limits(min_range, max_range)
-        r_wc, origin = pose[:3, :3], pose[:3, 3]
         depth = np.full(self.camera.shape, np.inf, dtype=np.float32)
-        cast = 0
-        for obstacle, box, corners in zip(self.obstacles, self._boxes, self._corners, strict=True):
-            center = r_wc.T @ (obstacle.sphere_center(t) - origin)
-            if center[2] - obstacle.radius > hi:
-                continue
-            bounds = sphere_pixel_bounds(center, obstacle.radius, self.camera)
-            if bounds is None:
-                continue
-            # the body box in the camera frame: outside the view frustum -> nothing to cast
-            box_cam = (corners @ obstacle.rotation.T + (obstacle.translation(t) - origin)) @ r_wc
-            if np.any(np.all(box_cam @ self._frustum.T < 0.0, axis=0)):
-                continue
-            in_front = bool(np.all(box_cam[:, 2] > 0.0))
-            if in_front:  # the box's outline bounds the mesh too (and stays bounded)
-                box_bounds = _points_pixel_bounds(box_cam, self.camera)
-                tight = None if box_bounds is None else _intersect(bounds, box_bounds)
-                if tight is None:
-                    continue
-                bounds = tight
-            v0, v1, u0, u1 = bounds
-            cam_to_body = (obstacle.rotation.T @ r_wc).astype(np.float32)
-            o_body = obstacle.rotation.T @ (origin - obstacle.translation(t))
-            rays = self._rays[v0:v1, u0:u1].reshape(-1, 3) @ cam_to_body.T
+        self.last_rays_cast = 0
+        for visit in self._visits(pose, t, hi):
+            v0, v1, u0, u1 = visit.bounds
             window = depth[v0:v1, u0:u1]
-            if in_front or center[2] > obstacle.radius * (1.0 + _STRADDLE):
-                hits = _cast(obstacle.raycasting_scene, o_body, rays)
-                np.minimum(window, hits.reshape(window.shape), out=window)
-                cast += len(rays)
-                continue
-            # both outlines are unbounded (the whole image): cast the rays that meet the box
-            sel = np.flatnonzero(_rays_meet_box(o_body, rays, *box))
-            if sel.size:
-                flat = window.reshape(-1)  # the whole image: a view
-                flat[sel] = np.minimum(
-                    flat[sel], _cast(obstacle.raycasting_scene, o_body, rays[sel])
-                )
-                cast += sel.size
-        self.last_rays_cast = cast
+            hits = self._hits(visit, self._rays[v0:v1, u0:u1].reshape(-1, 3))
+            np.minimum(window, hits.reshape(window.shape), out=window)
         return apply_depth_limits(depth, lo, hi)
+
+    def render_window(
+        self,
+        T_world_cam: ArrayLike,
+        t: float,
+        axis_cam: ArrayLike,
+        half_angle: float,
+        clearance: float,
+        reach: float,
+        samples: ArrayLike,
+        *,
+        min_range: float = 0.0,
+        max_range: float = np.inf,
+    ) -> tuple[DepthImage, ScanWindow]:
+        """A scan-only image: the pixels whose surface can come within ``clearance`` of a
+        segment from the camera centre, within ``half_angle`` of ``axis_cam`` and at most
+        ``reach - clearance`` long (the vision cones' boundaries), plus ``samples`` in full
+        (module docstring, "Scan-only frames").
+
+        Parameters
+        ----------
+        T_world_cam : (4, 4) float
+            Camera pose.
+        t : float
+            Time, s.
+        axis_cam : (3,) float
+            Unit cone axis ``a`` in the camera frame.
+        half_angle : float
+            ``theta_max``, rad: the widest boundary's angle from ``a``.
+        clearance : float
+            ``rho`` >= 0, m; ``0``: no cone pixels, only ``samples``.
+        reach : float
+            ``l_max + rho``, m: cone pixels read ``+inf`` beyond this range.
+        samples : (K,) int
+            Flat pixel indices rendered as by :meth:`render` (the boundaries' own pixels).
+        min_range, max_range : float
+            Z-depth limits, m, as in :meth:`render`.
+
+        Returns
+        -------
+        depth : (H, W) float32
+            Z-depth, m: as :meth:`render` at ``samples``; at the window's other pixels the
+            same when the surface's range is ``<= reach``, else ``+inf``; ``NaN``
+            elsewhere (not rendered).
+        window : ScanWindow
+            Which pixels were rendered (the frame's :attr:`~.frames.DepthFrame.window`).
+        """
+        pose = check_pose(T_world_cam)
+        lo, hi = check_limits(min_range, max_range)
+        axis = np.asarray(axis_cam, dtype=np.float64)
+        cam = self.camera
+        h, w = cam.shape
+        idx = np.unique(np.asarray(samples, dtype=np.intp))
+        if idx.size and (idx[0] < 0 or idx[-1] >= h * w):
+            raise InputError(f"must be flat pixel indices in [0, {h * w})", field="samples")
+        depth = np.full((h, w), np.nan, dtype=np.float32)
+        flat = depth.reshape(-1)
+        visits = list(self._visits(pose, t, hi))
+        near = [v for v in visits if v.gap <= reach]
+        angle = float("nan")
+        cone = np.zeros((h, w), dtype=bool)
+        self.last_rays_cast = 0
+        rect = None
+        if clearance > 0.0:
+            angle = window_angle(half_angle, clearance, min((v.gap for v in near), default=np.inf))
+            rect = _cone_bounds(axis, angle, cam)
+        if rect is not None:
+            r0, r1, c0, c1 = rect
+            if angle >= np.pi:
+                cone[:] = True
+            else:
+                cone[r0:r1, c0:c1] = cam.pixel_directions[r0:r1, c0:c1] @ axis >= np.cos(angle)
+            depth[cone] = np.inf
+            for visit in near:
+                sub = _intersect(visit.bounds, rect)
+                if sub is None:
+                    continue
+                v0, v1, u0, u1 = sub
+                mask = cone[v0:v1, u0:u1]
+                window = depth[v0:v1, u0:u1]
+                rays = self._rays[v0:v1, u0:u1]
+                norms = cam.pixel_ray_norms[v0:v1, u0:u1]
+                every = bool(mask.all())
+                if not every:
+                    if not mask.any():
+                        continue
+                    rays, norms = rays[mask], norms[mask]
+                hits = self._hits(visit, rays.reshape(-1, 3))
+                hits[hits * norms.reshape(-1) > reach] = np.inf  # cannot block: not measured
+                if every:
+                    np.minimum(window, hits.reshape(window.shape), out=window)
+                else:
+                    window[mask] = np.minimum(window[mask], hits)
+        if idx.size:
+            # the boundaries' own pixels: every obstacle, the sensor's range (a pixel also in
+            # the cone keeps its first hit: the cut hits above are never nearer)
+            flat[idx] = np.where(np.isnan(flat[idx]), np.float32(np.inf), flat[idx])
+            sv, su = np.divmod(idx, w)
+            for visit in visits:
+                v0, v1, u0, u1 = visit.bounds
+                pixels = idx[(sv >= v0) & (sv < v1) & (su >= u0) & (su < u1)]
+                if pixels.size:
+                    hits = self._hits(visit, self._rays.reshape(-1, 3)[pixels])
+                    flat[pixels] = np.minimum(flat[pixels], hits)
+        image = apply_depth_limits(depth, lo, hi)
+        cone.setflags(write=False)
+        idx.setflags(write=False)
+        return image, ScanWindow(axis.copy(), angle, float(reach), cone, idx)
+
+
+@dataclass(frozen=True, eq=False)
+class _Visit:
+    """One obstacle that survived :meth:`DepthRenderer._visits`' culls at one frame.
+
+    ``bounds`` (v0, v1, u0, u1) holds every pixel that can see it; ``cam_to_body`` (3, 3)
+    float32 turns camera rays into its body frame, where the camera centre is ``origin``;
+    ``box`` is its padded body box; ``slab``: its box reaches behind the camera, so rays are
+    tested against the box before they are cast; ``gap``: a lower bound on the range of its
+    surface from the camera centre, m (the larger of the covering-sphere gap, less the
+    float32 pad, and the distance to the padded box).
+    """
+
+    obstacle: Obstacle
+    bounds: tuple[int, int, int, int]
+    cam_to_body: NDArray[np.float32]
+    origin: FloatArray
+    box: tuple[FloatArray, FloatArray]
+    slab: bool
+    gap: float
+
+
+#: Corner pairs of the 12 edges of a box whose corners are indexed ``4 ix + 2 iy + iz``.
+_BOX_EDGES = np.array([(i, i | bit) for i in range(8) for bit in (1, 2, 4) if not i & bit])
+
+
+def window_angle(half_angle: float, clearance: float, nearest: float) -> float:
+    """The scan-only window's angular radius ``W = theta_max + asin(min(1, rho / g))``, rad
+    (module docstring): ``pi`` (the whole image) when ``g <= rho``.
+
+    Parameters
+    ----------
+    half_angle : float
+        ``theta_max``, rad.
+    clearance : float
+        ``rho`` > 0, m.
+    nearest : float
+        ``g``, m: a lower bound on the range of every surface within reach (``inf``: none).
+    """
+    if nearest <= clearance:
+        return float(np.pi)
+    # + 1e-9 rad: a pixel exactly on the bound stays in despite rounding
+    return float(min(np.pi, half_angle + np.arcsin(clearance / nearest) + 1e-9))
+
+
+def _cone_bounds(
+    axis: FloatArray, angle: float, camera: PinholeCamera
+) -> tuple[int, int, int, int] | None:
+    """Pixel rectangle holding every pixel whose centre ray is within ``angle`` of the unit
+    ``axis``: the rays within ``angle < 90 deg`` of ``axis`` are those through the sphere of
+    radius ``sin(angle)`` centred at ``axis`` (:func:`sphere_pixel_bounds`); wider, the
+    whole image. ``None``: no pixel."""
+    h, w = camera.shape
+    if angle >= 0.5 * np.pi:
+        return (0, h, 0, w)
+    return sphere_pixel_bounds(axis, float(np.sin(angle)), camera)
 
 
 def frustum_planes(camera: PinholeCamera) -> FloatArray:
