@@ -35,6 +35,7 @@ if TYPE_CHECKING:  # the sensor models and filters import this module
 __all__ = [
     "CAMERA_MOUNTS",
     "DEPTH_SAMPLING",
+    "RENDER_MODES",
     "CameraConfig",
     "PinholeCamera",
     "camera_pose",
@@ -44,6 +45,11 @@ FloatArray = NDArray[np.float64]
 CAMERA_MOUNTS: tuple[str, ...] = ("forward", "level")
 #: How a scan reads a boundary's depth sample (see :mod:`vcnav_perception.perception.depth`).
 DEPTH_SAMPLING: tuple[str, ...] = ("bilinear", "nearest")
+#: What a simulated depth camera renders (``camera.render``): ``full`` every pixel, ``scan``
+#: only what the cone scan reads (:mod:`vcnav_perception.rendering`, "Scan-only frames"),
+#: ``auto`` scan-only when nothing else reads the images
+#: (:class:`~vcnav_perception.simulation.Simulation` decides).
+RENDER_MODES: tuple[str, ...] = ("auto", "full", "scan")
 
 
 @dataclass(frozen=True, eq=False)
@@ -266,7 +272,9 @@ class CameraConfig:
     (:data:`DEPTH_SAMPLING`), and optionally a sensor model
     (:class:`~vcnav_perception.sensors.SensorModel`, scenario key ``camera.sensor``) and a
     preprocessing of its images (:class:`~vcnav_perception.filters.DepthFilter`,
-    ``camera.preprocess``). The defaults here are the package's defaults everywhere."""
+    ``camera.preprocess``), and what is rendered (:data:`RENDER_MODES`, ``camera.render``;
+    ``scan`` refuses a sensor model, noise or preprocessing: they read the whole image). The
+    defaults here are the package's defaults everywhere."""
 
     camera: PinholeCamera = field(
         default_factory=lambda: PinholeCamera(640, 480, 337.0, 337.0, 319.5, 239.5)
@@ -278,3 +286,33 @@ class CameraConfig:
     sampling: str = "bilinear"
     sensor: SensorModel | None = None
     preprocess: DepthFilter | None = None
+    render: str = "auto"
+
+    def __post_init__(self) -> None:
+        if self.render not in RENDER_MODES:
+            raise InputError(f"must be one of {RENDER_MODES}, got {self.render!r}", field="render")
+        if self.render == "scan":
+            check_scan_only(self.sensor, self.preprocess, self.noise_std)
+
+
+def check_scan_only(
+    sensor: SensorModel | None, preprocess: DepthFilter | None, noise_std: float = 0.0
+) -> None:
+    """Refuse scan-only rendering (``render: scan``) of a camera whose images are degraded or
+    filtered: a sensor model, noise and preprocessing read (and draw random numbers for) the
+    whole clean image, so a partial one would change what the scan sees."""
+    what = [
+        name
+        for name, present in (
+            ("a sensor model", sensor is not None),
+            ("depth noise", noise_std > 0.0),
+            ("preprocessing", preprocess is not None),
+        )
+        if present
+    ]
+    if what:
+        raise InputError(
+            f"scan needs the clean image, but this camera has {' and '.join(what)} (they read "
+            "the whole image); use full or auto",
+            field="render",
+        )

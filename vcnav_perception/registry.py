@@ -297,6 +297,8 @@ def _depth(scenario: Scenario) -> Any:
         sensor=cam.sensor,
         preprocess=cam.preprocess,
         rng=np.random.default_rng(scenario.seed),
+        # auto: full frames here; a Simulation chooses scan-only when nothing reads them
+        render="scan" if cam.render == "scan" else "full",
     )
 
 

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .camera import CAMERA_MOUNTS, DEPTH_SAMPLING, CameraConfig, PinholeCamera
+from .camera import CAMERA_MOUNTS, DEPTH_SAMPLING, RENDER_MODES, CameraConfig, PinholeCamera
 from .collision import sphere_mesh_clearance
 from .cones import VisionCones
 from .config import Fields, read_yaml
@@ -433,8 +433,14 @@ def _parse_camera(f: Fields) -> CameraConfig:
         preprocess = filter_from_config(
             f.raw("preprocess"), file=f.file, field=f.key_path("preprocess")
         )
+    render = f.string("render", default.render, choices=RENDER_MODES)
     f.finish()
-    return CameraConfig(camera, mount, min_range, max_range, noise, sampling, sensor, preprocess)
+    return f.convert(
+        "render",
+        lambda: CameraConfig(
+            camera, mount, min_range, max_range, noise, sampling, sensor, preprocess, render
+        ),
+    )
 
 
 def check_prediction(

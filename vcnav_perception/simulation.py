@@ -29,7 +29,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .camera import RENDER_MODES
 from .collision import Clearance, ClearanceMonitor
+from .errors import InputError
 from .frames import DepthFrame
 from .kinematics import Command, VehicleState, step
 from .perception.base import Perception
@@ -310,6 +312,23 @@ class Simulation:
         the scenario's. Unused (not built) for planners that do not use a scan.
     integrator : {'geodesic', 'euler'}, optional
         Default the scenario's ``planner.integrator``.
+    render : {'auto', 'full', 'scan'}, optional
+        What a camera backend renders (:data:`~vcnav_perception.camera.RENDER_MODES`);
+        default the scenario's ``camera.render`` for a backend built here (a backend object
+        passed in is left as it is unless this is given). ``full``: every pixel. ``scan``:
+        scan-only frames, the pixels the cone scan can read and ``NaN`` elsewhere
+        (:class:`~vcnav_perception.frames.ScanWindow`); the scans, hence every decision,
+        are the same. ``auto`` (the default): scan-only unless something reads the images:
+        an ``on_step`` observer given to :meth:`run` (recorders, videos, Rerun: they get
+        full frames), ``prediction: tracked`` (the tracker segments the whole image), or a
+        sensor model, noise or preprocessing (they read the whole image). Every
+        :attr:`StepRecord.frame` says which it holds (``frame.window``); ``summary.json``
+        reports it as ``render``.
+
+    Raises
+    ------
+    InputError
+        ``render='scan'`` with ``prediction: tracked`` (field ``camera.render``).
     """
 
     def __init__(
@@ -319,6 +338,7 @@ class Simulation:
         perception: str | Perception | None = None,
         *,
         integrator: str | None = None,
+        render: str | None = None,
     ):
         self.scenario = scenario
         self.planner: Planner = (
@@ -327,12 +347,21 @@ class Simulation:
             else planner
         )
         self.perception: Perception | None = None
+        built = perception is None or isinstance(perception, str)
         if self.planner.uses_scan:
             self.perception = (
                 build_perception(scenario, perception)
                 if perception is None or isinstance(perception, str)
                 else perception
             )
+        if render is not None and render not in RENDER_MODES:
+            raise InputError(f"must be one of {RENDER_MODES}, got {render!r}", field="render")
+        #: ``render`` was ``auto`` and resolved to ``scan``: :meth:`run` with an observer
+        #: switches to full frames.
+        self._auto_scan = False
+        mode = render if render is not None else (scenario.camera.render if built else None)
+        if mode is not None and self.perception is not None:
+            self._auto_scan = _set_render(self.perception, mode, scenario)
         self.integrator = integrator or scenario.planner.integrator
         self.planner.reset()
         uav = scenario.uav
@@ -356,6 +385,12 @@ class Simulation:
     def time(self) -> float:
         """Simulated time of the current state, s."""
         return self.index * self.scenario.dt
+
+    @property
+    def render(self) -> str | None:
+        """What the camera backend renders, ``full`` or ``scan`` (``None``: a backend without
+        images, or one that renders full frames only)."""
+        return getattr(self.perception, "render", None)
 
     @property
     def done(self) -> bool:
@@ -486,6 +521,8 @@ class Simulation:
         on_step : callable, optional
             Called with every :class:`StepRecord` (recording, streaming output).
         """
+        if on_step is not None:
+            self._frames_for_observer()
         label = f"{self.scenario.name} [{self.planner.name}]"
         with Progress(self.max_steps, label, mode=progress, unit="step") as bar:
             while not self.done:
@@ -494,6 +531,22 @@ class Simulation:
                     on_step(record)
                 bar.update(1)
         return self.result()
+
+    def _frames_for_observer(self) -> None:
+        """An observer reads the frames: ``auto`` renders full ones from now on (a cached
+        scan-only observation is taken again; the scan is the same)."""
+        perception: Any = self.perception
+        if self._auto_scan:
+            perception.render = "full"
+            self._auto_scan = False
+            if self._observed is not None and self._observed[0] == self.index:
+                self._observed = None
+        elif self.render == "scan":
+            log.warning(
+                "%s: camera.render is scan: the frames on_step receives hold only the pixels "
+                "the cone scan reads (NaN elsewhere, frame.window)",
+                self.scenario.name,
+            )
 
     def result(self) -> SimulationResult:
         """The finished run's summary and trajectory.
@@ -529,6 +582,7 @@ def simulate(
     integrator: str | None = None,
     progress: ProgressMode = False,
     on_step: Callable[[StepRecord], None] | None = None,
+    render: str | None = None,
 ) -> SimulationResult:
     """Fly a scenario in closed loop, to the end (see :class:`Simulation`).
 
@@ -547,13 +601,34 @@ def simulate(
         Progress over simulated steps on stderr (see :meth:`Simulation.run`).
     on_step : callable, optional
         Called with a :class:`StepRecord` after every step (recording, streaming output).
+    render : {'auto', 'full', 'scan'}, optional
+        What a camera backend renders (see :class:`Simulation`); default the scenario's
+        ``camera.render`` (``auto``: scan-only frames unless ``on_step`` is given).
 
     Returns
     -------
     SimulationResult
     """
-    sim = Simulation(scenario, planner, perception, integrator=integrator)
+    sim = Simulation(scenario, planner, perception, integrator=integrator, render=render)
     return sim.run(progress=progress, on_step=on_step)
+
+
+def _set_render(perception: Perception, mode: str, scenario: Scenario) -> bool:
+    """Apply ``render`` (``auto | full | scan``) to a camera backend that can render
+    scan-only frames (an attribute ``render``, a property ``scan_only_possible``); backends
+    without one render what they render. Returns whether ``auto`` chose ``scan``."""
+    target: Any = perception
+    if not hasattr(target, "render"):
+        return False
+    if mode == "auto":
+        mode = "scan" if getattr(target, "scan_only_possible", False) else "full"
+        target.render = mode
+        return mode == "scan"
+    try:
+        target.render = mode
+    except InputError as exc:
+        raise InputError(exc.reason, file=scenario.source, field="camera.render") from exc
+    return False
 
 
 def _stats_ms(samples: Sequence[float]) -> dict[str, float]:
@@ -593,6 +668,7 @@ def _summary(
         "planner": plan.name,
         "perception": "spheres" if sense is None else sense.name,
         "prediction": sense.source.name if isinstance(sense, PredictivePerception) else "none",
+        "render": getattr(sense, "render", None),
         "clearance_m": None if sense is None else float(sense.clearance),
         "integrator": integrator,
         "seed": scenario.seed,

@@ -263,6 +263,11 @@ def _check_frame(
         raise InputError("needs a camera pose (T_world_cam) to track in the world", field=where)
     if frame.timestamp is None or not np.isfinite(frame.timestamp):
         raise InputError("needs a finite timestamp to track", field=where)
+    if frame.window is not None:
+        raise InputError(
+            "is a scan-only frame (camera.render: scan); tracking needs the whole image",
+            field=where,
+        )
     pose = check_pose(frame.T_world_cam)
     depth = None
     if frame.valid:
@@ -699,7 +704,8 @@ class Tracker:
         Raises
         ------
         InputError
-            No pose or timestamp, a malformed image, or a frame older than the last one.
+            No pose or timestamp, a malformed image, a scan-only frame, or a frame older
+            than the last one.
         """
         import time as _time
 

@@ -58,6 +58,22 @@ Cost
     of directions, widened by the largest blocking angle ``acos(kappa)`` of the tile's
     nearest pixel, still reaches a boundary left open.
 
+Scan-only rendering (``render='scan'``, scenario key ``camera.render``)
+    The scan reads two things off an image: each boundary's own sample (its nearest pixel,
+    or the 4 bilinear corners) and the surface points that can come within ``rho`` of a
+    segment. With ``render='scan'``, :meth:`DepthPerception.capture` renders just those
+    (:meth:`~vcnav_perception.rendering.DepthRenderer.render_window`; the window's
+    derivation is in :mod:`vcnav_perception.rendering`, "Scan-only frames"): the samples
+    in full, the pixels within the per-frame window ``W = theta_max + asin(min(1, rho /
+    g))`` (``g``: a lower bound on the range of the nearest obstacle in view) out to
+    ``reach = l_max + rho`` (farther: ``+inf``), every other pixel ``NaN``. The scan is the
+    same as on the full frame, bit for bit, ranges included: a pixel outside the window,
+    or farther than ``reach``, blocks nothing, and ``NaN`` and ``+inf`` block nothing
+    either. The frame says what it holds (:attr:`DepthFrame.window
+    <vcnav_perception.frames.DepthFrame>`); :meth:`DepthPerception.scan_frame` scans a
+    scan-only frame only at the state it was captured at. Not with a sensor model, noise
+    or preprocessing (they read the whole clean image).
+
 Frames
     :func:`scan_depth` returns a scan in the camera frame, ``cone_frame(heading_cam,
     up_cam)``. :class:`DepthPerception` uses the *world* cone frame ``cone_frame(a, z_up)``
@@ -77,9 +93,11 @@ from numpy.typing import ArrayLike, NDArray
 from ..camera import (
     CAMERA_MOUNTS,
     DEPTH_SAMPLING,
+    RENDER_MODES,
     CameraConfig,
     PinholeCamera,
     camera_pose,
+    check_scan_only,
 )
 from ..cones import ConeFrame, VisionCones, cone_frame
 from ..constants import tol
@@ -166,6 +184,26 @@ def _clean(z: NDArray[Any], min_range: float, max_range: float) -> FloatArray:
     return z
 
 
+def _sample_indices(
+    uv: FloatArray, shape: tuple[int, int]
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.bool_]]:
+    """The pixels a sample at sub-pixel positions ``uv`` (K, 2) reads (see the module doc):
+    the nearest one (K,) and the 4 bilinear corners (4, K), flat indices ``v * W + u``
+    (clipped into the image), and which samples have all 4 corners on the image (K,)."""
+    h, w = shape
+    u, v = uv[:, 0], uv[:, 1]
+    iu = np.clip(np.floor(u + 0.5).astype(np.intp), 0, w - 1)
+    iv = np.clip(np.floor(v + 0.5).astype(np.intp), 0, h - 1)
+    u0, v0 = np.floor(u), np.floor(v)
+    inside = (u0 >= 0) & (u0 + 1 <= w - 1) & (v0 >= 0) & (v0 + 1 <= h - 1)
+    # indices clipped into the image; only the ``inside`` ones are used
+    iu0 = np.clip(u0, 0, max(w - 2, 0)).astype(np.intp)
+    iv0 = np.clip(v0, 0, max(h - 2, 0)).astype(np.intp)
+    iu1, iv1 = np.minimum(iu0 + 1, w - 1), np.minimum(iv0 + 1, h - 1)
+    corners = np.stack([iv0 * w + iu0, iv0 * w + iu1, iv1 * w + iu0, iv1 * w + iu1])
+    return iv * w + iu, corners, inside
+
+
 def _sample(
     z: NDArray[Any],
     uv: FloatArray,
@@ -174,29 +212,33 @@ def _sample(
     max_range: float,
 ) -> FloatArray:
     """Depth at sub-pixel positions ``uv`` (K, 2) on the image : (K,) float64 (see module doc)."""
-    h, w = z.shape
-    u, v = uv[:, 0], uv[:, 1]
-    iu = np.clip(np.floor(u + 0.5).astype(np.intp), 0, w - 1)
-    iv = np.clip(np.floor(v + 0.5).astype(np.intp), 0, h - 1)
-    out = _clean(z[iv, iu], min_range, max_range)
-    if sampling == "bilinear" and len(u):
-        u0, v0 = np.floor(u), np.floor(v)
-        fu, fv = u - u0, v - v0
-        inside = (u0 >= 0) & (u0 + 1 <= w - 1) & (v0 >= 0) & (v0 + 1 <= h - 1)
-        if np.any(inside):
-            # indices clipped into the image; only the ``inside`` ones are used
-            iu0 = np.clip(u0, 0, max(w - 2, 0)).astype(np.intp)
-            iv0 = np.clip(v0, 0, max(h - 2, 0)).astype(np.intp)
-            iu1, iv1 = np.minimum(iu0 + 1, w - 1), np.minimum(iv0 + 1, h - 1)
-            corners = np.stack([z[iv0, iu0], z[iv0, iu1], z[iv1, iu0], z[iv1, iu1]])
-            inv = 1.0 / _clean(corners, min_range, max_range)  # nan stays nan, inf -> 0
-            ok = inside & np.all(np.isfinite(inv) & (inv > 0.0), axis=0)
-            top = inv[0] * (1.0 - fu) + inv[1] * fu
-            bottom = inv[2] * (1.0 - fu) + inv[3] * fu
-            with np.errstate(divide="ignore", invalid="ignore"):
-                interp = 1.0 / (top * (1.0 - fv) + bottom * fv)
-            out = np.where(ok, interp, out)
+    nearest, corners, inside = _sample_indices(uv, z.shape)
+    flat = z.reshape(-1)
+    out = _clean(flat[nearest], min_range, max_range)
+    if sampling == "bilinear" and np.any(inside):
+        fu, fv = uv[:, 0] - np.floor(uv[:, 0]), uv[:, 1] - np.floor(uv[:, 1])
+        inv = 1.0 / _clean(flat[corners], min_range, max_range)  # nan stays nan, inf -> 0
+        ok = inside & np.all(np.isfinite(inv) & (inv > 0.0), axis=0)
+        top = inv[0] * (1.0 - fu) + inv[1] * fu
+        bottom = inv[2] * (1.0 - fu) + inv[3] * fu
+        with np.errstate(divide="ignore", invalid="ignore"):
+            interp = 1.0 / (top * (1.0 - fv) + bottom * fv)
+        out = np.where(ok, interp, out)
     return out
+
+
+def _boundary_pixels(
+    camera: PinholeCamera, cones: VisionCones, frame: ConeFrame, sampling: str
+) -> NDArray[np.intp]:
+    """Flat indices of every pixel :func:`_scan` reads a boundary's own sample from (the
+    in-view boundaries' nearest pixels, and their bilinear corners) : (K,) int, unique."""
+    uv, dz = camera.project(cones.directions(frame).reshape(-1, 3))
+    in_view = (dz > tol.zero) & camera.contains(uv)
+    nearest, corners, inside = _sample_indices(uv[in_view], camera.shape)
+    parts = [nearest]
+    if sampling == "bilinear":
+        parts.append(corners[:, inside].ravel())
+    return np.unique(np.concatenate(parts))
 
 
 def _pixels_blocked(
@@ -430,13 +472,18 @@ class DepthPerception:
     rng : numpy.random.Generator or int, optional
         Required when the sensor model draws random numbers (``noise_std > 0``, noise,
         dropout, flying pixels).
+    render : {'full', 'scan'}
+        ``full`` (default): every pixel. ``scan``: only the pixels the scan can read (the
+        module docstring, "Scan-only rendering"; not with a sensor model, noise or
+        preprocessing); the scan is the same. Settable (:attr:`render`).
 
     Attributes
     ----------
     timings : dict
         ``render`` and ``scan`` seconds of the last :meth:`scan`.
     frame : DepthFrame or None
-        The last rendered (noisy) depth image, with the camera, ``T_world_cam`` and time.
+        The last rendered (noisy) depth image, with the camera, ``T_world_cam`` and time; a
+        scan-only one has a :attr:`~DepthFrame.window`.
 
     A camera backend (:class:`~vcnav_perception.perception.base.CameraPerception`): a scan
     is :meth:`capture` then :meth:`scan_frame`, which a predictive perception
@@ -462,6 +509,7 @@ class DepthPerception:
         sensor: SensorModel | None = None,
         preprocess: DepthFilter | None = None,
         rng: np.random.Generator | int | None = None,
+        render: str = "full",
     ):
         self.clearance = _check_options(clearance, unknown, sampling)
         if mount not in CAMERA_MOUNTS:
@@ -470,6 +518,7 @@ class DepthPerception:
         self.noise_std = float(noise_std)
         if not (np.isfinite(self.noise_std) and self.noise_std >= 0.0):
             raise InputError(f"must be a finite number >= 0 m, got {noise_std}", field="noise_std")
+        self._sensor_model = sensor  # as given (self.sensor also holds the noise)
         models = [] if sensor is None else [sensor]
         if self.noise_std > 0.0:
             models.append(AxialNoise(self.noise_std, 0.0))
@@ -492,6 +541,31 @@ class DepthPerception:
         self.renderer = DepthRenderer(obstacles, camera)
         self.timings: dict[str, float] = {}
         self.frame: DepthFrame | None = None
+        self._render_mode = "full"
+        self.render = render
+
+    @property
+    def render(self) -> str:
+        """What :meth:`capture` renders: ``full`` or ``scan`` (scan-only frames)."""
+        return self._render_mode
+
+    @render.setter
+    def render(self, mode: str) -> None:
+        if mode not in RENDER_MODES or mode == "auto":
+            raise InputError(f"must be full or scan, got {mode!r}", field="render")
+        if mode == "scan":
+            check_scan_only(self._sensor_model, self.preprocess, self.noise_std)
+        self._render_mode = mode
+
+    @property
+    def scan_only_possible(self) -> bool:
+        """True when :attr:`render` may be ``scan`` (no sensor model, noise or preprocessing)."""
+        return self.sensor is None and self.preprocess is None
+
+    @property
+    def reach(self) -> float:
+        """``l_max + rho``, m: no surface farther from the camera centre blocks a boundary."""
+        return float(self.cones.lengths.max()) + self.clearance
 
     def _render(self, pose: FloatArray, t: float) -> NDArray[np.float32]:
         lo, hi = self.min_range, self.max_range
@@ -506,10 +580,27 @@ class DepthPerception:
         return apply_depth_limits(depth, lo, hi)
 
     def capture(self, state: VehicleState, t: float) -> DepthFrame:
-        """The camera image at ``state`` and time ``t`` (also kept as :attr:`frame`)."""
+        """The camera image at ``state`` and time ``t`` (also kept as :attr:`frame`): the
+        whole image, or with :attr:`render` ``scan`` a scan-only one for ``state``'s cones."""
         t0 = time.perf_counter()
         pose = camera_pose(state.position, state.heading, self.mount)
-        self.frame = DepthFrame(self._render(pose, t), self.scan_camera, pose, t)
+        if self._render_mode == "full":
+            self.frame = DepthFrame(self._render(pose, t), self.scan_camera, pose, t)
+        else:
+            frame_cam = cone_frame(state.heading).rotated(pose[:3, :3].T)
+            samples = _boundary_pixels(self.camera, self.cones, frame_cam, self.sampling)
+            depth, window = self.renderer.render_window(
+                pose,
+                t,
+                frame_cam.axis,
+                float(self.cones.half_angles.max()),
+                self.clearance,
+                self.reach,
+                samples,
+                min_range=self.min_range,
+                max_range=self.max_range,
+            )
+            self.frame = DepthFrame(depth, self.scan_camera, pose, t, window=window)
         self.timings = {"render": time.perf_counter() - t0}
         return self.frame
 
@@ -523,6 +614,16 @@ class DepthPerception:
             raise InputError("needs a depth image with a pose", field="frame")
         r_wc = frame.T_world_cam[:3, :3]
         frame_cam = cone_frame(state.heading).rotated(r_wc.T)
+        window = frame.window
+        if window is not None and not (
+            np.allclose(window.axis, frame_cam.axis, rtol=0.0, atol=1e-12)
+            and window.reach >= self.reach
+        ):
+            raise InputError(
+                "is a scan-only frame rendered for other cones or another heading; scan it "
+                "at the state it was captured at (or capture it with render='full')",
+                field="frame",
+            )
         scan = _scan(
             frame.depth,
             frame.camera,

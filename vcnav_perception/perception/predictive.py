@@ -242,6 +242,35 @@ class PredictivePerception:
         return self.base.frame
 
     @property
+    def render(self) -> str:
+        """What the base renders (``full`` or ``scan``, :class:`~.depth.DepthPerception`);
+        ``scan`` is refused under ``prediction: tracked`` (the tracker segments the whole
+        image). Under the oracle a scan-only base gives the same scan: the pixels left out
+        only unblock, and the window holds every pixel that can block."""
+        return str(getattr(self.base, "render", "full"))
+
+    @render.setter
+    def render(self, mode: str) -> None:
+        if mode == "scan" and isinstance(self.source, TrackedSource):
+            raise InputError(
+                "scan is not possible with prediction: tracked (the tracker segments the "
+                "whole image); use full or auto",
+                field="render",
+            )
+        if hasattr(self.base, "render"):
+            base: Any = self.base
+            base.render = mode
+        elif mode == "scan":
+            raise InputError(f"the {self.name} backend renders full frames only", field="render")
+
+    @property
+    def scan_only_possible(self) -> bool:
+        """True when :attr:`render` may be ``scan`` (not tracked, a base that can)."""
+        if isinstance(self.source, TrackedSource):
+            return False
+        return bool(getattr(self.base, "scan_only_possible", False))
+
+    @property
     def tracks(self) -> Tracks | None:
         """The tracks behind the last scan (``prediction: tracked``), else ``None``."""
         return self.source.tracks
