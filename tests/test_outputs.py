@@ -127,18 +127,43 @@ def test_step_benchmark_reports_every_backend():
     from vcnav_perception.bench import format_bench, run_step_bench
 
     rows = run_step_bench(
-        n_obstacles=4, modes=("spheres", "rays0", "rays", "depth"), floor_every=40
+        n_obstacles=4, modes=("spheres", "rays0", "rays", "depth", "depth-scan"), floor_every=40
     )
     assert [r.name for r in rows] == [
         "spheres (rho=0.25)",
         "rays (rho=0)",
         "rays (rho=0.25)",
         "depth (rho=0.25)",
+        "depth, scan-only (rho=0.25)",
     ]
     for r in rows:
         assert r.step["median"] > 0
         assert "clearance" in r.phases
+        assert r.load is not None and 0.0 <= r.load[0] <= r.load[1]
     assert rows[0].floor is None and all(r.floor is not None for r in rows[1:])
-    assert rows[3].rays_per_step == 640 * 480
-    assert "render" in rows[3].phases
-    assert format_bench(rows).count("\n") == 2 + len(rows)
+    assert rows[3].rays_per_step == rows[4].rays_per_step == 640 * 480  # a full-image floor
+    assert "render" in rows[3].phases and "render" in rows[4].phases
+    text = format_bench(rows)
+    table, note = text.split("\n\n")
+    assert table.count("\n") == 2 + len(rows) - 1
+    lines = table.splitlines()
+    assert lines[0].endswith("| step / floor | load avg (1 min) |")
+    low, high = rows[3].load
+    assert lines[2 + 3].endswith(f"| {rows[3].ratio:.2f} | {low:.2f}-{high:.2f} |")
+    assert note.startswith("Scan-only step / full-frame depth step")
+
+
+def test_bench_table_without_a_load_average():
+    from vcnav_perception.bench import BenchRow, format_bench
+
+    stats = {"median": 2.0, "p95": 3.0}
+    row = BenchRow("depth (rho=0.25)", {"render": stats}, stats, stats, "full image", 9, None)
+    tracked = BenchRow("depth, prediction: tracked (rho=0.25)", {}, {"median": 3.0, "p95": 4.0},
+                       stats, "full image", 9, (0.5, 1.25))  # fmt: skip
+    text = format_bench([row, tracked])
+    assert "| 1.00 | - |" in text and "| 1.50 | 0.50-1.25 |" in text
+    assert (
+        "Step with tracking / full-frame depth step (medians, side by side in one run): 1.50"
+        in text
+    )
+    assert "Scan-only" not in text

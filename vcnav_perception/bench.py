@@ -3,23 +3,34 @@
 A generated crowd of moving mesh obstacles (default 20, shapes of 1.1-1.5k triangles:
 icosphere, capsule, rock, ring) is flown through once by ``vcone-modified`` with ``depth``
 perception; at every state of that flight each perception backend (``spheres``, ``rays`` at
-the default clearance and at ``clearance = 0``, ``depth``, and ``depth`` with ``prediction:
-tracked``, mode ``tracked``) then performs a whole step, timed split into ``render`` /
-``track`` / ``scan`` / ``predict`` / ``select`` / ``control`` (incl. integration) /
-``clearance``: all backends are timed on the same states, one after another at each state
-(side by side: a change in the machine's load reaches all of them alike). The tracked step's
-median over the depth step's is printed below the table.
+the default clearance and at ``clearance = 0``, ``depth`` rendering full frames,
+``depth-scan`` rendering scan-only frames (``camera.render: scan``, what runs without
+recorders use), and ``depth`` with ``prediction: tracked``, mode ``tracked``) then performs a
+whole step, timed split into ``render`` / ``track`` / ``scan`` / ``predict`` / ``select`` /
+``control`` (incl. integration) / ``clearance``: all backends are timed on the same states,
+one after another at each state (side by side: a change in the machine's load reaches all of
+them alike). The tracked and the scan-only steps' medians over the full-frame depth step's
+are printed below the table.
 
 In the same run, on the same states, it times *the floor*: one Open3D ``cast_rays`` of the
 same rays on a static scene prebuilt with every obstacle at that step's pose (the cheapest
 possible ray query, with no motion handling and no scan logic): the boundary rays (and the
-bundle's ring rays) for ``rays``, a full image for ``depth``. It prints medians, p95 and the
-ratio of each step median to its floor.
+bundle's ring rays) for ``rays``, a full image for ``depth`` (also for ``depth-scan``: its
+target is a fraction of one full-frame cast). It prints medians, p95, the ratio of each step
+median to its floor, and beside it the machine's 1-minute load average (``os.getloadavg``)
+over that row's steps, lowest to highest, so that figures taken on a busy machine can be
+told apart.
+
+Threads: the steps run under the package's default thread limits
+(:class:`~vcnav_perception.executor.Threads`: one BLAS thread), as every batch run does
+(:func:`~vcnav_perception.executor.run_tasks`); with BLAS's own threads, numpy's small
+matrix products contend with Open3D's ray-casting threads.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -30,6 +41,7 @@ from ._open3d import open3d, raycasting_scene
 from .camera import PinholeCamera
 from .collision import ClearanceMonitor
 from .cones import cone_frame
+from .executor import Threads, limited_threads
 from .kinematics import VehicleState, step
 from .perception.rays import RayPerception
 from .planners.base import Observation
@@ -75,7 +87,8 @@ def bench_scenario(n_obstacles: int = 20, seed: int = 0, length: float = 40.0) -
 
 @dataclass
 class BenchRow:
-    """One backend's timings (milliseconds)."""
+    """One backend's timings (milliseconds); ``load``: the lowest and highest 1-minute load
+    average over its steps (``None`` where the platform has none)."""
 
     name: str
     phases: dict[str, dict[str, float]]
@@ -83,6 +96,7 @@ class BenchRow:
     floor: dict[str, float] | None
     floor_label: str
     rays_per_step: int
+    load: tuple[float, float] | None = None
 
     @property
     def ratio(self) -> float | None:
@@ -126,7 +140,7 @@ def _ray_bundle(perception: RayPerception, state: VehicleState) -> np.ndarray:
     return np.ascontiguousarray(np.hstack([origins, directions]), dtype=np.float32)
 
 
-BENCH_MODES: tuple[str, ...] = ("spheres", "rays0", "rays", "depth", "tracked")
+BENCH_MODES: tuple[str, ...] = ("spheres", "rays0", "rays", "depth", "depth-scan", "tracked")
 
 #: Per-step phases, in table order (``track``, ``predict``: ``prediction: tracked`` only).
 PHASES: tuple[str, ...] = ("render", "track", "scan", "predict", "select", "control", "clearance")
@@ -152,8 +166,15 @@ def run_step_bench(
     The states are those of one reference flight (``vcone-modified`` with ``depth``
     perception) through :func:`bench_scenario`; every backend then performs a full step at
     each of them: perception (render + scan), direction choice and control, integration,
-    and the FCL clearance check.
+    and the FCL clearance check. Everything runs under the default :class:`Threads`.
     """
+    with limited_threads(Threads()):
+        return _run_step_bench(n_obstacles, seed, modes, floor_every, progress)
+
+
+def _run_step_bench(
+    n_obstacles: int, seed: int, modes: tuple[str, ...], floor_every: int, progress: ProgressMode
+) -> list[BenchRow]:
     scenario = bench_scenario(n_obstacles, seed)
     log = logging.getLogger("vcnav")
     level = log.level
@@ -186,12 +207,15 @@ class _ModeRun:
             sc = sc.with_overrides(prediction="tracked")
         self.mode, self.scenario = mode, sc
         self.perception = build_perception(sc, _BACKENDS.get(mode, mode))
+        if mode in ("depth", "depth-scan"):
+            self.perception.render = "scan" if mode == "depth-scan" else "full"  # type: ignore[attr-defined]
         self.planner = build_planner(sc, "vcone-modified")
         self.monitor = ClearanceMonitor(sc.obstacles, sc.uav.radius)
         self.phases: dict[str, list[float]] = {p: [] for p in PHASES}
         self.totals: list[float] = []
         self.floor = _Floor(sc, floor_every)
         self.rays_per_step = 0
+        self.loads: list[float] = []
 
     def step(self, k: int, t: float, state: VehicleState) -> None:
         sc, perception = self.scenario, self.perception
@@ -205,6 +229,8 @@ class _ModeRun:
         self.monitor.check(state.position, t)
         t2 = time.perf_counter()
         self.totals.append(t2 - t0)
+        if hasattr(os, "getloadavg"):
+            self.loads.append(os.getloadavg()[0])
         planner_timings = getattr(self.planner, "timings", {})
         for phase, seconds in (*perception.timings.items(), *planner_timings.items()):
             self.phases[phase].append(seconds)
@@ -216,15 +242,17 @@ class _ModeRun:
                 frame = perception.frame
                 if frame is None or frame.T_world_cam is None:
                     raise RuntimeError(f"{perception.name} gave no camera frame to time")
-                rays = _image_rays(frame.camera, frame.T_world_cam)
+                rays = _image_rays(frame.camera, frame.T_world_cam)  # a full image, always
             self.rays_per_step = len(rays)
             self.floor.time_cast(self.floor.scene_at(t), rays)
 
     def row(self) -> BenchRow:
         label = {"rays": "bundle rays", "rays0": "boundary rays"}.get(self.mode, "full image")
-        name = f"{self.perception.name} (rho={self.scenario.clearance:g})"
-        if self.mode == "tracked":
-            name = f"depth, prediction: tracked (rho={self.scenario.clearance:g})"
+        rho = f"rho={self.scenario.clearance:g}"
+        name = {
+            "tracked": f"depth, prediction: tracked ({rho})",
+            "depth-scan": f"depth, scan-only ({rho})",
+        }.get(self.mode, f"{self.perception.name} ({rho})")
         return BenchRow(
             name=name,
             phases={p: _stats(v) for p, v in self.phases.items() if v},
@@ -232,16 +260,18 @@ class _ModeRun:
             floor=_stats(self.floor.samples) if self.floor.samples else None,
             floor_label="-" if self.mode == "spheres" else label,
             rays_per_step=self.rays_per_step,
+            load=(min(self.loads), max(self.loads)) if self.loads else None,
         )
 
 
 #: The perception backend behind each bench mode.
-_BACKENDS = {"rays0": "rays", "tracked": "depth"}
+_BACKENDS = {"rays0": "rays", "tracked": "depth", "depth-scan": "depth"}
 
 
 def format_bench(rows: list[BenchRow]) -> str:
-    """A Markdown table of the bench rows; with both a ``depth`` and a tracked row, a line
-    with the tracked step's median over the depth step's (measured side by side)."""
+    """A Markdown table of the bench rows, the load average beside each ratio; with a
+    full-frame ``depth`` row, a line with the tracked and the scan-only steps' medians over
+    its (measured side by side)."""
     phases = [p for p in PHASES if any(p in r.phases for r in rows)]
     head = [
         "backend",
@@ -250,6 +280,7 @@ def format_bench(rows: list[BenchRow]) -> str:
         "step p95 ms",
         "floor median ms",
         "step / floor",
+        "load avg (1 min)",
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
@@ -264,14 +295,18 @@ def format_bench(rows: list[BenchRow]) -> str:
                 f"{r.floor['median']:.3f} ({r.floor_label}, {r.rays_per_step} rays)",
                 f"{r.ratio:.2f}",
             ]
+        cells.append("-" if r.load is None else f"{r.load[0]:.2f}-{r.load[1]:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
     out = "\n".join(lines) + "\n"
     depth = next((r for r in rows if r.name.startswith("depth (")), None)
-    tracked = next((r for r in rows if "tracked" in r.name), None)
-    if depth is not None and tracked is not None:
-        ratio = tracked.step["median"] / depth.step["median"]
-        out += (
-            f"\nStep with tracking / depth step (medians, side by side in one run): "
-            f"{ratio:.2f} ms/ms.\n"
-        )
+    if depth is None:
+        return out
+    for key, what in (("tracked", "Step with tracking"), ("scan-only", "Scan-only step")):
+        other = next((r for r in rows if key in r.name), None)
+        if other is not None:
+            ratio = other.step["median"] / depth.step["median"]
+            out += (
+                f"\n{what} / full-frame depth step (medians, side by side in one run): "
+                f"{ratio:.2f} ms/ms.\n"
+            )
     return out

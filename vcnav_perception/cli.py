@@ -1247,7 +1247,8 @@ def _add_bench_parser(sub: Any, perception_names: Sequence[str]) -> Any:
     b.add_argument(
         "--modes", default=",".join(BENCH_MODES), metavar="MODE,...",
         help=f"comma-separated backends, of {', '.join(BENCH_MODES)} (rays0: rays at "
-        f"clearance 0; tracked: depth with prediction: tracked; default all)",
+        f"clearance 0; depth: full frames; depth-scan: scan-only frames (camera.render: "
+        f"scan); tracked: depth with prediction: tracked; default all)",
     )  # fmt: skip
     _quiet(b)
     b.set_defaults(func=_cmd_bench)
