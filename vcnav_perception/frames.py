@@ -55,6 +55,9 @@ class ScanWindow:
         The cone pixels.
     samples : (K,) int
         Flat pixel indices (``v * W + u``) of the boundaries' own pixels.
+    bounds : (v0, v1, u0, u1) or None
+        Rows ``v0 <= v < v1`` and columns ``u0 <= u < u1`` holding every cone pixel
+        (``None``: there are none).
     """
 
     axis: NDArray[np.float64]
@@ -62,6 +65,7 @@ class ScanWindow:
     reach: float
     cone: NDArray[np.bool_]
     samples: NDArray[np.intp]
+    bounds: tuple[int, int, int, int] | None = None
 
     @property
     def rendered(self) -> NDArray[np.bool_]:

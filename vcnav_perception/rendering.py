@@ -343,7 +343,10 @@ class DepthRenderer:
             )
         self.obstacles = obstacles
         self.camera = camera
-        self._rays = np.ascontiguousarray(camera.pixel_rays, dtype=np.float32)  # (H, W, 3)
+        # pixel rays (x_u, y_v, 1), float32: moved into a body frame per pixel by the same
+        # elementwise operations whichever pixels are asked for (:meth:`_body_rays`)
+        self._ray_x = camera.pixel_rays[0, :, 0].astype(np.float32)[:, None]  # (W, 1)
+        self._ray_y = camera.pixel_rays[:, 0, 1].astype(np.float32)[:, None]  # (H, 1)
         # body-frame bounding boxes, padded against float32 rounding, and their corners
         self._boxes = []
         self._pads = []
@@ -369,11 +372,21 @@ class DepthRenderer:
         """The obstacles that can show in the image at ``t`` (z-depth <= ``max_depth``),
         after the cheap culls (module docstring), with what casting into them needs."""
         r_wc, origin = pose[:3, :3], pose[:3, 3]
-        items = zip(self.obstacles, self._boxes, self._corners, self._pads, strict=True)
-        for obstacle, box, corners, pad in items:
-            center = r_wc.T @ (obstacle.sphere_center(t) - origin)
-            if center[2] - obstacle.radius > max_depth:
-                continue
+        if not len(self.obstacles):
+            return
+        # covering spheres beyond max_depth or wholly outside a frustum plane: all at once
+        centers = (self.obstacles.sphere_centers(t) - origin) @ r_wc  # camera frame
+        radii = self.obstacles.radii
+        side = (centers @ self._frustum.T) / np.linalg.norm(self._frustum, axis=1)
+        keep = (centers[:, 2] - radii <= max_depth) & np.all(side >= -radii[:, None], axis=1)
+        for j in np.flatnonzero(keep):
+            obstacle, box, corners, pad = (
+                self.obstacles[j],
+                self._boxes[j],
+                self._corners[j],
+                self._pads[j],
+            )
+            center = centers[j]
             bounds = sphere_pixel_bounds(center, obstacle.radius, self.camera)
             if bounds is None:
                 continue
@@ -395,7 +408,8 @@ class DepthRenderer:
             if tight is None:
                 continue
             lo, hi = box
-            box_gap = float(np.linalg.norm(np.maximum(np.maximum(lo - o_body, o_body - hi), 0.0)))
+            outside = np.maximum(np.maximum(lo - o_body, o_body - hi), 0.0)
+            box_gap = float(np.linalg.norm(outside))
             sphere_gap = float(np.linalg.norm(center)) - obstacle.radius - pad
             yield _Visit(
                 obstacle=obstacle,
@@ -403,7 +417,9 @@ class DepthRenderer:
                 cam_to_body=cam_to_body.astype(np.float32),
                 origin=o_body,
                 box=box,
-                slab=not in_front,
+                # a box reaching behind the camera: rays may miss it (unless it holds the
+                # camera centre: then every ray meets it)
+                slab=not in_front and box_gap > 0.0,
                 gap=max(sphere_gap, box_gap),
             )
 
@@ -450,11 +466,25 @@ class DepthRenderer:
             return (0, self.camera.height, 0, self.camera.width)
         return _points_pixel_bounds(points, self.camera)
 
-    def _hits(self, visit: _Visit, rays: NDArray[np.float32]) -> DepthImage:
-        """First hits of camera-frame pixel rays (K, 3) (``z = 1``) on one obstacle : (K,)
-        float32 z-depth, ``inf`` for a miss; with ``visit.slab`` only the rays that meet its
-        box are cast."""
-        body = rays @ visit.cam_to_body.T
+    def _body_rays(
+        self, visit: _Visit, rows: NDArray[np.intp] | slice, cols: NDArray[np.intp] | slice
+    ) -> NDArray[np.float32]:
+        """Pixel rays in an obstacle's body frame, ``x_u m_0 + m_2 + y_v m_1`` (``m_i``: the
+        columns of ``cam_to_body``): for slices, the rectangle ``rows x cols`` (h, w, 3);
+        for index arrays, the pixels ``(rows[k], cols[k])`` (K, 3). Elementwise float32
+        operations in a fixed order, so a pixel's ray is the same bits whichever way it is
+        asked for (a matrix product is not: BLAS rounds a lone row differently)."""
+        m = visit.cam_to_body
+        xc = self._ray_x[cols] * m[:, 0] + m[:, 2]
+        yc = self._ray_y[rows] * m[:, 1]
+        if isinstance(rows, slice):
+            return yc[:, None, :] + xc[None, :, :]
+        return yc + xc
+
+    def _hits(self, visit: _Visit, body: NDArray[np.float32]) -> DepthImage:
+        """First hits of pixel rays (K, 3) in the body frame (:meth:`_body_rays`) on one
+        obstacle : (K,) float32 z-depth, ``inf`` for a miss; with ``visit.slab`` only the
+        rays that meet its box are cast."""
         scene = visit.obstacle.raycasting_scene
         if not visit.slab:
             self.last_rays_cast += len(body)
@@ -497,7 +527,8 @@ class DepthRenderer:
         for visit in self._visits(pose, t, hi):
             v0, v1, u0, u1 = visit.bounds
             window = depth[v0:v1, u0:u1]
-            hits = self._hits(visit, self._rays[v0:v1, u0:u1].reshape(-1, 3))
+            rays = self._body_rays(visit, slice(v0, v1), slice(u0, u1))
+            hits = self._hits(visit, rays.reshape(-1, 3))
             np.minimum(window, hits.reshape(window.shape), out=window)
         return apply_depth_limits(depth, lo, hi)
 
@@ -552,7 +583,8 @@ class DepthRenderer:
         axis = np.asarray(axis_cam, dtype=np.float64)
         cam = self.camera
         h, w = cam.shape
-        idx = np.unique(np.asarray(samples, dtype=np.intp))
+        idx = np.sort(np.asarray(samples, dtype=np.intp).ravel())
+        idx = idx[np.concatenate(([True], idx[1:] != idx[:-1]))] if idx.size else idx  # unique
         if idx.size and (idx[0] < 0 or idx[-1] >= h * w):
             raise InputError(f"must be flat pixel indices in [0, {h * w})", field="samples")
         depth = np.full((h, w), np.nan, dtype=np.float32)
@@ -572,7 +604,7 @@ class DepthRenderer:
                 cone[:] = True
             else:
                 cone[r0:r1, c0:c1] = cam.pixel_directions[r0:r1, c0:c1] @ axis >= np.cos(angle)
-            depth[cone] = np.inf
+            depth[r0:r1, c0:c1][cone[r0:r1, c0:c1]] = np.inf
             for visit in near:
                 sub = _intersect(visit.bounds, rect)
                 if sub is None:
@@ -580,7 +612,7 @@ class DepthRenderer:
                 v0, v1, u0, u1 = sub
                 mask = cone[v0:v1, u0:u1]
                 window = depth[v0:v1, u0:u1]
-                rays = self._rays[v0:v1, u0:u1]
+                rays = self._body_rays(visit, slice(v0, v1), slice(u0, u1))
                 norms = cam.pixel_ray_norms[v0:v1, u0:u1]
                 every = bool(mask.all())
                 if not every:
@@ -602,12 +634,14 @@ class DepthRenderer:
                 v0, v1, u0, u1 = visit.bounds
                 pixels = idx[(sv >= v0) & (sv < v1) & (su >= u0) & (su < u1)]
                 if pixels.size:
-                    hits = self._hits(visit, self._rays.reshape(-1, 3)[pixels])
+                    hits = self._hits(visit, self._body_rays(visit, *np.divmod(pixels, w)))
                     flat[pixels] = np.minimum(flat[pixels], hits)
-        image = apply_depth_limits(depth, lo, hi)
+        if rect is not None:  # the sensor limits, where something was rendered
+            apply_depth_limits(depth[rect[0] : rect[1], rect[2] : rect[3]], lo, hi)
+        flat[idx] = apply_depth_limits(flat[idx], lo, hi)
         cone.setflags(write=False)
         idx.setflags(write=False)
-        return image, ScanWindow(axis.copy(), angle, float(reach), cone, idx)
+        return depth, ScanWindow(axis.copy(), angle, float(reach), cone, idx, rect)
 
 
 @dataclass(frozen=True, eq=False)
@@ -616,10 +650,10 @@ class _Visit:
 
     ``bounds`` (v0, v1, u0, u1) holds every pixel that can see it; ``cam_to_body`` (3, 3)
     float32 turns camera rays into its body frame, where the camera centre is ``origin``;
-    ``box`` is its padded body box; ``slab``: its box reaches behind the camera, so rays are
-    tested against the box before they are cast; ``gap``: a lower bound on the range of its
-    surface from the camera centre, m (the larger of the covering-sphere gap, less the
-    float32 pad, and the distance to the padded box).
+    ``box`` is its padded body box; ``slab``: its box reaches behind the camera (without
+    holding it), so rays are tested against the box before they are cast; ``gap``: a lower
+    bound on the range of its surface from the camera centre, m (the larger of the
+    covering-sphere gap, less the float32 pad, and the distance to the padded box).
     """
 
     obstacle: Obstacle

@@ -67,9 +67,10 @@ Scan-only rendering (``render='scan'``, scenario key ``camera.render``)
     in full, the pixels within the per-frame window ``W = theta_max + asin(min(1, rho /
     g))`` (``g``: a lower bound on the range of the nearest obstacle in view) out to
     ``reach = l_max + rho`` (farther: ``+inf``), every other pixel ``NaN``. The scan is the
-    same as on the full frame, bit for bit, ranges included: a pixel outside the window,
-    or farther than ``reach``, blocks nothing, and ``NaN`` and ``+inf`` block nothing
-    either. The frame says what it holds (:attr:`DepthFrame.window
+    same as on the full frame, ranges included (the tests compare them bit for bit): a
+    pixel outside the window, or farther than ``reach``, blocks nothing, and ``NaN`` and
+    ``+inf`` block nothing either; the scan looks only inside the window's rectangle. The
+    frame says what it holds (:attr:`DepthFrame.window
     <vcnav_perception.frames.DepthFrame>`); :meth:`DepthPerception.scan_frame` scans a
     scan-only frame only at the state it was captured at. Not with a sensor model, noise
     or preprocessing (they read the whole clean image).
@@ -231,14 +232,15 @@ def _boundary_pixels(
     camera: PinholeCamera, cones: VisionCones, frame: ConeFrame, sampling: str
 ) -> NDArray[np.intp]:
     """Flat indices of every pixel :func:`_scan` reads a boundary's own sample from (the
-    in-view boundaries' nearest pixels, and their bilinear corners) : (K,) int, unique."""
+    in-view boundaries' nearest pixels, and their bilinear corners) : (K,) int, repeats
+    possible."""
     uv, dz = camera.project(cones.directions(frame).reshape(-1, 3))
     in_view = (dz > tol.zero) & camera.contains(uv)
     nearest, corners, inside = _sample_indices(uv[in_view], camera.shape)
     parts = [nearest]
     if sampling == "bilinear":
         parts.append(corners[:, inside].ravel())
-    return np.unique(np.concatenate(parts))
+    return np.concatenate(parts)
 
 
 def _pixels_blocked(
@@ -251,10 +253,12 @@ def _pixels_blocked(
     rho: float,
     min_range: float,
     max_range: float,
+    region: tuple[int, int, int, int] | None = None,
 ) -> BoolArray:
     """The rho-neighbourhood test of cones ``which`` (N,) bool over every valid pixel of a
     z-depth image : (which.sum(), M) bool; ``already`` (which.sum(), M) are the boundaries
-    known to be blocked (their pixels need not be looked at).
+    known to be blocked (their pixels need not be looked at); ``region`` (v0, v1, u0, u1):
+    only pixels there can block (a scan-only frame's window).
 
     Exact for every pixel. When many pixels are in reach, the work is cut without changing
     the answer: first the exact test on every 4th row and column (most blocking is found
@@ -263,27 +267,37 @@ def _pixels_blocked(
     """
     half_angles, lengths = cones.half_angles[which], cones.lengths[which]
     m = cones.boundaries
-    r = z * camera.pixel_ray_norms  # range of each pixel (inf, nan propagate)
-    near = r <= lengths.max() + rho
-    near &= (z >= min_range) if min_range > 0.0 else (z > 0.0)
+    h, w = z.shape
+    v0, v1, u0, u1 = (0, h, 0, w) if region is None else region
+    z_in = z[v0:v1, u0:u1]
+    r_in = z_in * camera.pixel_ray_norms[v0:v1, u0:u1]  # range of each pixel (inf, nan too)
+    near_in = r_in <= lengths.max() + rho
+    near_in &= (z_in >= min_range) if min_range > 0.0 else (z_in > 0.0)
     if np.isfinite(max_range):
-        near &= z <= max_range
-    idx = np.flatnonzero(near)
-    if idx.size == 0:
+        near_in &= z_in <= max_range
+    local = np.flatnonzero(near_in)
+    if local.size == 0:
         return np.zeros((len(lengths), m), dtype=bool)
-    r_flat = r.ravel()
-    if r_flat[idx].min() <= rho:
+    r_near = r_in.ravel()[local]
+    if r_near.min() <= rho:
         return np.ones((len(lengths), m), dtype=bool)
     units = camera.pixel_directions.reshape(-1, 3)
+    rows, cols = np.divmod(local, u1 - u0)
+    idx = (rows + v0) * w + (cols + u0)
+
+    if idx.size <= _DIRECT_PIXELS:
+        return points_blocked(r_near, units[idx] @ frame.matrix, half_angles, lengths, m, rho)
+    near = np.zeros((h, w), dtype=bool)
+    near[v0:v1, u0:u1] = near_in
+    r = np.full((h, w), np.inf)
+    r[v0:v1, u0:u1] = r_in
+    r_flat = r.ravel()
 
     def exact(pixels: NDArray[np.intp]) -> BoolArray:
         return points_blocked(
             r_flat[pixels], units[pixels] @ frame.matrix, half_angles, lengths, m, rho
         )
 
-    if idx.size <= _DIRECT_PIXELS:
-        return exact(idx)
-    w = z.shape[1]
     coarse = np.flatnonzero(near[::_STRIDE, ::_STRIDE])
     width = len(range(0, w, _STRIDE))
     blocked = already | exact((coarse // width) * (_STRIDE * w) + (coarse % width) * _STRIDE)
@@ -315,8 +329,10 @@ def _scan(
     min_range: float,
     max_range: float,
     ignore: BoolArray | None = None,
+    region: tuple[int, int, int, int] | None = None,
 ) -> ConeScan:
-    """:func:`scan_depth` on checked inputs, in a given camera-frame cone frame."""
+    """:func:`scan_depth` on checked inputs, in a given camera-frame cone frame; ``region``:
+    only pixels there can block (see :func:`_pixels_blocked`)."""
     n, m = cones.shape
     directions = cones.directions(frame).reshape(-1, 3)
     uv, dz = camera.project(directions)
@@ -342,7 +358,16 @@ def _scan(
         open_cones = ~np.all(blocked, axis=1)  # only these can still change
         if np.any(open_cones):
             blocked[open_cones] |= _pixels_blocked(
-                z, camera, cones, open_cones, blocked[open_cones], frame, rho, min_range, max_range
+                z,
+                camera,
+                cones,
+                open_cones,
+                blocked[open_cones],
+                frame,
+                rho,
+                min_range,
+                max_range,
+                region,
             )
         known |= blocked
     return ConeScan.from_measurements(blocked, range_m, known, frame, unknown)
@@ -635,6 +660,8 @@ class DepthPerception:
             self.min_range,
             self.max_range,
             ignore,
+            # a scan-only frame: no pixel outside the window's cone can block
+            None if window is None else window.bounds or (0, 0, 0, 0),
         )
         self.timings["scan"] = time.perf_counter() - t0
         return scan.in_parent(r_wc)
