@@ -112,6 +112,9 @@ DepthImage = NDArray[np.float32]
 
 #: A sphere with ``p_z <= R (1 + _STRADDLE)`` is treated as reaching the plane z = 0.
 _STRADDLE = 1e-9
+#: A scan-only window covering at least this share of an obstacle's pixel rectangle: all of
+#: the rectangle is cast (an extra ray costs less than gathering and scattering the rest).
+_CAST_ALL = 0.75
 #: Orthonormality tolerance of a pose's rotation block.
 _POSE_TOL = 1e-6
 
@@ -145,10 +148,13 @@ def check_limits(min_range: float, max_range: float) -> tuple[float, float]:
 
 
 def apply_depth_limits(depth: DepthImage, min_range: float, max_range: float) -> DepthImage:
-    """Apply the sensor limits to a z-depth image in place and return it.
+    """Apply the sensor limits to a z-depth image (or any array of z-depths) in place and
+    return it.
 
     ``z > max_range`` becomes ``+inf`` (no return), ``z < min_range`` becomes ``NaN``
     (invalid; see the module docstring). Limits are trusted (see :func:`check_limits`).
+    Per ray, before the minimum over obstacles, they give the same image as after it
+    (``NaN`` propagates through ``np.minimum``: a nearer invalid surface hides the rest).
     """
     if np.isfinite(max_range):
         depth[depth > max_range] = np.inf
@@ -208,6 +214,11 @@ def _cast(scene: Any, origin: ArrayLike, directions: NDArray[np.float32]) -> Dep
     rays = np.empty((len(directions), 6), dtype=np.float32)
     rays[:, :3] = origin
     rays[:, 3:] = directions
+    return _cast_rays(scene, rays)
+
+
+def _cast_rays(scene: Any, rays: NDArray[np.float32]) -> DepthImage:
+    """``t_hit`` of rays (K, 6) float32 (origins, directions) : (K,) float32."""
     hits: DepthImage = scene.cast_rays(_tensor(rays))["t_hit"].numpy()
     return hits
 
@@ -347,14 +358,17 @@ class DepthRenderer:
         # elementwise operations whichever pixels are asked for (:meth:`_body_rays`)
         self._ray_x = camera.pixel_rays[0, :, 0].astype(np.float32)[:, None]  # (W, 1)
         self._ray_y = camera.pixel_rays[:, 0, 1].astype(np.float32)[:, None]  # (H, 1)
+        #: cos of each pixel ray's angle to the optical axis (scan-only windows about it)
+        self._cos_optical = np.ascontiguousarray(camera.pixel_directions[..., 2])
         # body-frame bounding boxes, padded against float32 rounding, and their corners
         self._boxes = []
-        self._pads = []
+        pads = []
         for obstacle in obstacles:
             lo, hi = np.asarray(obstacle.mesh.bounds, dtype=np.float64)
             pad = 1e-5 * float(np.max(hi - lo)) + 1e-6
             self._boxes.append((lo - pad, hi + pad))
-            self._pads.append(pad)
+            pads.append(pad)
+        self._pads = np.array(pads)
         self._corners = [
             np.array(
                 [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
@@ -368,9 +382,19 @@ class DepthRenderer:
         self._frustum_edges = np.array([[x, y, 1.0] for x in su for y in sv])
         self.last_rays_cast = 0
 
-    def _visits(self, pose: FloatArray, t: float, max_depth: float) -> Iterator[_Visit]:
+    def _visits(
+        self,
+        pose: FloatArray,
+        t: float,
+        max_depth: float,
+        beyond: tuple[float, FloatArray, float] | None = None,
+    ) -> Iterator[_Visit]:
         """The obstacles that can show in the image at ``t`` (z-depth <= ``max_depth``),
-        after the cheap culls (module docstring), with what casting into them needs."""
+        after the cheap culls (module docstring), with what casting into them needs.
+
+        ``beyond = (reach, axis, angle)``: an obstacle whose covering sphere is farther than
+        ``reach`` from the camera centre and wholly more than ``angle`` from the unit
+        ``axis`` is not needed either (a scan-only frame's samples)."""
         r_wc, origin = pose[:3, :3], pose[:3, 3]
         if not len(self.obstacles):
             return
@@ -379,13 +403,16 @@ class DepthRenderer:
         radii = self.obstacles.radii
         side = (centers @ self._frustum.T) / np.linalg.norm(self._frustum, axis=1)
         keep = (centers[:, 2] - radii <= max_depth) & np.all(side >= -radii[:, None], axis=1)
+        if beyond is not None:
+            reach, axis, angle = beyond
+            dist = np.linalg.norm(centers, axis=1)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                off = np.arccos(np.clip(centers @ axis / dist, -1.0, 1.0))
+                half = np.arcsin(np.minimum(1.0, radii / dist))
+            keep &= ~((dist - radii - self._pads > reach) & (off - half > angle))
         for j in np.flatnonzero(keep):
-            obstacle, box, corners, pad = (
-                self.obstacles[j],
-                self._boxes[j],
-                self._corners[j],
-                self._pads[j],
-            )
+            obstacle, box, corners = self.obstacles[j], self._boxes[j], self._corners[j]
+            pad = float(self._pads[j])
             center = centers[j]
             bounds = sphere_pixel_bounds(center, obstacle.radius, self.camera)
             if bounds is None:
@@ -469,30 +496,34 @@ class DepthRenderer:
     def _body_rays(
         self, visit: _Visit, rows: NDArray[np.intp] | slice, cols: NDArray[np.intp] | slice
     ) -> NDArray[np.float32]:
-        """Pixel rays in an obstacle's body frame, ``x_u m_0 + m_2 + y_v m_1`` (``m_i``: the
-        columns of ``cam_to_body``): for slices, the rectangle ``rows x cols`` (h, w, 3);
-        for index arrays, the pixels ``(rows[k], cols[k])`` (K, 3). Elementwise float32
-        operations in a fixed order, so a pixel's ray is the same bits whichever way it is
-        asked for (a matrix product is not: BLAS rounds a lone row differently)."""
+        """Pixel rays in an obstacle's body frame, ready to cast: the camera centre, then
+        the direction ``x_u m_0 + m_2 + y_v m_1`` (``m_i``: the columns of
+        ``cam_to_body``); for slices, the rectangle ``rows x cols`` (h, w, 6); for index
+        arrays, the pixels ``(rows[k], cols[k])`` (K, 6). Elementwise float32 operations in
+        a fixed order, so a pixel's ray is the same bits whichever way it is asked for (a
+        matrix product is not: BLAS rounds a lone row differently)."""
         m = visit.cam_to_body
         xc = self._ray_x[cols] * m[:, 0] + m[:, 2]
         yc = self._ray_y[rows] * m[:, 1]
         if isinstance(rows, slice):
-            return yc[:, None, :] + xc[None, :, :]
-        return yc + xc
+            yc, xc = yc[:, None, :], xc[None, :, :]
+        out = np.empty((*np.broadcast_shapes(yc.shape, xc.shape)[:-1], 6), dtype=np.float32)
+        out[..., :3] = visit.origin
+        np.add(yc, xc, out=out[..., 3:])
+        return out
 
-    def _hits(self, visit: _Visit, body: NDArray[np.float32]) -> DepthImage:
-        """First hits of pixel rays (K, 3) in the body frame (:meth:`_body_rays`) on one
-        obstacle : (K,) float32 z-depth, ``inf`` for a miss; with ``visit.slab`` only the
-        rays that meet its box are cast."""
+    def _hits(self, visit: _Visit, rays: NDArray[np.float32]) -> DepthImage:
+        """First hits of body-frame rays (K, 6) (:meth:`_body_rays`) on one obstacle : (K,)
+        float32 z-depth, ``inf`` for a miss; with ``visit.slab`` only the rays that meet
+        its box are cast."""
         scene = visit.obstacle.raycasting_scene
         if not visit.slab:
-            self.last_rays_cast += len(body)
-            return _cast(scene, visit.origin, body)
-        hits = np.full(len(body), np.inf, dtype=np.float32)
-        sel = np.flatnonzero(_rays_meet_box(visit.origin, body, *visit.box))
+            self.last_rays_cast += len(rays)
+            return _cast_rays(scene, rays)
+        hits = np.full(len(rays), np.inf, dtype=np.float32)
+        sel = np.flatnonzero(_rays_meet_box(visit.origin, rays[:, 3:], *visit.box))
         if sel.size:
-            hits[sel] = _cast(scene, visit.origin, body[sel])
+            hits[sel] = _cast_rays(scene, rays[sel])
             self.last_rays_cast += sel.size
         return hits
 
@@ -528,7 +559,7 @@ class DepthRenderer:
             v0, v1, u0, u1 = visit.bounds
             window = depth[v0:v1, u0:u1]
             rays = self._body_rays(visit, slice(v0, v1), slice(u0, u1))
-            hits = self._hits(visit, rays.reshape(-1, 3))
+            hits = self._hits(visit, rays.reshape(-1, 6))
             np.minimum(window, hits.reshape(window.shape), out=window)
         return apply_depth_limits(depth, lo, hi)
 
@@ -589,7 +620,11 @@ class DepthRenderer:
             raise InputError(f"must be flat pixel indices in [0, {h * w})", field="samples")
         depth = np.full((h, w), np.nan, dtype=np.float32)
         flat = depth.reshape(-1)
-        visits = list(self._visits(pose, t, hi))
+        flat[idx] = np.inf
+        # beyond reach only the samples need an obstacle: the widest of them, from the axis
+        cos_samples = cam.pixel_directions.reshape(-1, 3)[idx] @ axis if idx.size else [1.0]
+        widest = float(np.arccos(np.clip(np.min(cos_samples), -1.0, 1.0))) + 1e-9
+        visits = list(self._visits(pose, t, hi, (reach, axis, widest)))
         near = [v for v in visits if v.gap <= reach]
         angle = float("nan")
         cone = np.zeros((h, w), dtype=bool)
@@ -602,9 +637,11 @@ class DepthRenderer:
             r0, r1, c0, c1 = rect
             if angle >= np.pi:
                 cone[:] = True
+            elif np.abs(axis - (0.0, 0.0, 1.0)).max() <= 1e-12:  # the optical axis (forward)
+                cone[r0:r1, c0:c1] = self._cos_optical[r0:r1, c0:c1] >= np.cos(angle)
             else:
                 cone[r0:r1, c0:c1] = cam.pixel_directions[r0:r1, c0:c1] @ axis >= np.cos(angle)
-            depth[r0:r1, c0:c1][cone[r0:r1, c0:c1]] = np.inf
+            np.copyto(depth[r0:r1, c0:c1], np.float32(np.inf), where=cone[r0:r1, c0:c1])
             for visit in near:
                 sub = _intersect(visit.bounds, rect)
                 if sub is None:
@@ -614,12 +651,16 @@ class DepthRenderer:
                 window = depth[v0:v1, u0:u1]
                 rays = self._body_rays(visit, slice(v0, v1), slice(u0, u1))
                 norms = cam.pixel_ray_norms[v0:v1, u0:u1]
-                every = bool(mask.all())
+                # mostly cone pixels: cast them all (NaN, outside the cone, stays NaN under
+                # np.minimum) rather than gather and scatter
+                share = np.count_nonzero(mask) / mask.size
+                every = share >= _CAST_ALL
                 if not every:
-                    if not mask.any():
+                    if share == 0.0:
                         continue
                     rays, norms = rays[mask], norms[mask]
-                hits = self._hits(visit, rays.reshape(-1, 3))
+                # the sensor limits, then the reach (both commute with the minimum)
+                hits = apply_depth_limits(self._hits(visit, rays.reshape(-1, 6)), lo, hi)
                 hits[hits * norms.reshape(-1) > reach] = np.inf  # cannot block: not measured
                 if every:
                     np.minimum(window, hits.reshape(window.shape), out=window)
@@ -628,17 +669,13 @@ class DepthRenderer:
         if idx.size:
             # the boundaries' own pixels: every obstacle, the sensor's range (a pixel also in
             # the cone keeps its first hit: the cut hits above are never nearer)
-            flat[idx] = np.where(np.isnan(flat[idx]), np.float32(np.inf), flat[idx])
             sv, su = np.divmod(idx, w)
             for visit in visits:
                 v0, v1, u0, u1 = visit.bounds
                 pixels = idx[(sv >= v0) & (sv < v1) & (su >= u0) & (su < u1)]
                 if pixels.size:
                     hits = self._hits(visit, self._body_rays(visit, *np.divmod(pixels, w)))
-                    flat[pixels] = np.minimum(flat[pixels], hits)
-        if rect is not None:  # the sensor limits, where something was rendered
-            apply_depth_limits(depth[rect[0] : rect[1], rect[2] : rect[3]], lo, hi)
-        flat[idx] = apply_depth_limits(flat[idx], lo, hi)
+                    flat[pixels] = np.minimum(flat[pixels], apply_depth_limits(hits, lo, hi))
         cone.setflags(write=False)
         idx.setflags(write=False)
         return depth, ScanWindow(axis.copy(), angle, float(reach), cone, idx, rect)
