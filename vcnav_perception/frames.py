@@ -17,6 +17,10 @@ Frames of 16-bit recordings
     them). Code that only needs a few pixels (the scan at ``rho = 0``, the count of valid
     pixels) reads ``raw`` and never converts the whole image; ``depth`` is the same either
     way. :func:`dataclasses.replace` of such a frame gives a frame holding ``depth`` only.
+A *scan-only* frame (``camera.render: scan``, :class:`ScanWindow`) holds only the pixels a
+cone scan can read; its :attr:`DepthFrame.window` says which, and every other pixel is
+``NaN``, so a reader that ignores the window takes them for invalid (unknown), never for
+free space.
 """
 
 from __future__ import annotations
@@ -30,7 +34,55 @@ from numpy.typing import NDArray
 from .camera import PinholeCamera
 from .depth_io import RawDepth
 
-__all__ = ["DepthFrame"]
+__all__ = ["DepthFrame", "ScanWindow"]
+
+
+@dataclass(frozen=True, eq=False)
+class ScanWindow:
+    """Which pixels of a scan-only frame were rendered, and how far (the derivation is in
+    :mod:`vcnav_perception.rendering`, "Scan-only frames").
+
+    A scan-only frame holds three kinds of pixels:
+
+    * ``cone`` pixels (centre ray within ``half_angle`` of ``axis``): the first surface if
+      its range (distance from the camera centre) is ``<= reach``, else ``+inf``: no
+      surface that could block a boundary;
+    * ``samples`` (each boundary's own pixels: the nearest and the 4 bilinear corners): as
+      in the full frame, out to the sensor's ``max_range``;
+    * every other pixel: ``NaN``, not rendered.
+
+    Attributes
+    ----------
+    axis : (3,) float
+        Unit axis of the window in the camera frame (the cones' axis ``a``).
+    half_angle : float
+        Angular radius of the window, rad (``pi``: the whole image; ``nan``: no cone
+        pixels, at clearance 0 the samples are all a scan reads).
+    reach : float
+        Range beyond which a cone pixel reads ``+inf``, m (``l_max + rho``).
+    cone : (H, W) bool
+        The cone pixels.
+    samples : (K,) int
+        Flat pixel indices (``v * W + u``) of the boundaries' own pixels.
+    bounds : (v0, v1, u0, u1) or None
+        Rows ``v0 <= v < v1`` and columns ``u0 <= u < u1`` holding every cone pixel
+        (``None``: there are none).
+    """
+
+    axis: NDArray[np.float64]
+    half_angle: float
+    reach: float
+    cone: NDArray[np.bool_]
+    samples: NDArray[np.intp]
+    bounds: tuple[int, int, int, int] | None = None
+
+    @property
+    def rendered(self) -> NDArray[np.bool_]:
+        """(H, W) bool: every pixel that holds a rendered value (cone pixels and samples)."""
+        out = self.cone.copy()
+        out.reshape(-1)[self.samples] = True
+        return out
+
 
 DepthImage = NDArray[np.float32]
 
@@ -83,6 +135,9 @@ class DepthFrame:
     raw : RawDepth or None
         The 16-bit integers ``depth`` is converted from (:meth:`from_raw`); ``None`` for a
         frame made from metres.
+    window : ScanWindow or None
+        ``None``: the whole image was rendered (or read). A :class:`ScanWindow`: a
+        scan-only frame, ``NaN`` outside the window's pixels.
     """
 
     depth: _Depth = _Depth()  # a descriptor field without a default (see _Depth) ...
@@ -92,7 +147,13 @@ class DepthFrame:
     index: int = 0
     source: str | None = None
     error: str | None = None
+    window: ScanWindow | None = None
     raw: RawDepth | None = field(default=None, init=False, repr=False)
+
+    @property
+    def full(self) -> bool:
+        """True when every pixel holds what the sensor saw (not a scan-only frame)."""
+        return self.window is None
 
     @classmethod
     def from_raw(

@@ -58,6 +58,23 @@ Cost
     of directions, widened by the largest blocking angle ``acos(kappa)`` of the tile's
     nearest pixel, still reaches a boundary left open.
 
+Scan-only rendering (``render='scan'``, scenario key ``camera.render``)
+    The scan reads two things off an image: each boundary's own sample (its nearest pixel,
+    or the 4 bilinear corners) and the surface points that can come within ``rho`` of a
+    segment. With ``render='scan'``, :meth:`DepthPerception.capture` renders just those
+    (:meth:`~vcnav_perception.rendering.DepthRenderer.render_window`; the window's
+    derivation is in :mod:`vcnav_perception.rendering`, "Scan-only frames"): the samples
+    in full, the pixels within the per-frame window ``W = theta_max + asin(min(1, rho /
+    g))`` (``g``: a lower bound on the range of the nearest obstacle in view) out to
+    ``reach = l_max + rho`` (farther: ``+inf``), every other pixel ``NaN``. The scan is the
+    same as on the full frame, ranges included (the tests compare them bit for bit): a
+    pixel outside the window, or farther than ``reach``, blocks nothing, and ``NaN`` and
+    ``+inf`` block nothing either; the scan looks only inside the window's rectangle. The
+    frame says what it holds (:attr:`DepthFrame.window
+    <vcnav_perception.frames.DepthFrame>`); :meth:`DepthPerception.scan_frame` scans a
+    scan-only frame only at the state it was captured at. Not with a sensor model, noise
+    or preprocessing (they read the whole clean image).
+
 Frames
     :func:`scan_depth` returns a scan in the camera frame, ``cone_frame(heading_cam,
     up_cam)``. :class:`DepthPerception` uses the *world* cone frame ``cone_frame(a, z_up)``
@@ -78,9 +95,11 @@ from numpy.typing import ArrayLike, NDArray
 from ..camera import (
     CAMERA_MOUNTS,
     DEPTH_SAMPLING,
+    RENDER_MODES,
     CameraConfig,
     PinholeCamera,
     camera_pose,
+    check_scan_only,
 )
 from ..cones import ConeFrame, VisionCones, cone_frame
 from ..constants import tol
@@ -309,11 +328,14 @@ def _in_reach(
     min_range: float,
     max_range: float,
     cache: dict[Any, _RawReach | None] | None,
+    region: tuple[int, int, int, int] | None = None,
 ) -> tuple[BoolArray, NDArray[np.intp], FloatArray]:
     """The pixels whose measured point lies within ``reach`` m of the apex (z-depth within
     the limits): (H, W) bool, their flat indices and their ranges (m). 16-bit integers are
     compared with per-pixel raw thresholds (:class:`_RawReach`, kept in ``cache``) and
-    converted at those pixels only; the result is the same as in metres."""
+    converted at those pixels only; the result is the same as in metres. ``region`` (v0,
+    v1, u0, u1): only pixels inside are looked at (a scan-only frame's window; the image
+    holds ``NaN``, which is never in reach, outside it)."""
     norms = camera.pixel_ray_norms
     if isinstance(z, RawDepth):
         key = (z.table, reach, min_range, max_range)
@@ -334,13 +356,30 @@ def _in_reach(
                 near.flat[idx[other]] = False
                 idx, values = idx[~other], values[~other]
             return near, idx, z.table.metres.take(values) * norms.take(idx)
-    r = z * norms  # range of each pixel (inf, nan propagate)
-    near = r <= reach
-    near &= (z >= min_range) if min_range > 0.0 else (z > 0.0)
+    h, w = z.shape
+    v0, v1, u0, u1 = (0, h, 0, w) if region is None else region
+    z_in = z[v0:v1, u0:u1]
+    r_in = z_in * norms[v0:v1, u0:u1]  # range of each pixel (inf, nan propagate)
+    near_in = r_in <= reach
+    near_in &= (z_in >= min_range) if min_range > 0.0 else (z_in > 0.0)
     if np.isfinite(max_range):
-        near &= z <= max_range
-    idx = np.flatnonzero(near)
-    return near, idx, r.ravel()[idx]
+        near_in &= z_in <= max_range
+    local = np.flatnonzero(near_in)
+    if region is None:
+        return near_in, local, r_in.ravel()[local]
+    near = np.zeros((h, w), dtype=bool)
+    near[v0:v1, u0:u1] = near_in
+    rows, cols = np.divmod(local, max(u1 - u0, 1))
+    return near, (rows + v0) * w + (cols + u0), r_in.ravel()[local]
+
+
+def _boundary_pixels(
+    camera: PinholeCamera, cones: VisionCones, frame: ConeFrame, sampling: str
+) -> NDArray[np.intp]:
+    """Flat indices of every pixel :func:`_scan` reads a boundary's own sample from (the
+    in-view boundaries' nearest pixels, and with ``bilinear`` their 4 corners, clipped
+    into the image) : (K,) int, repeats possible."""
+    return _BoundaryPixels.of(camera, cones, frame, sampling).index.ravel()
 
 
 def _pixels_blocked(
@@ -354,10 +393,12 @@ def _pixels_blocked(
     min_range: float,
     max_range: float,
     cache: dict[Any, _RawReach | None] | None = None,
+    region: tuple[int, int, int, int] | None = None,
 ) -> BoolArray:
     """The rho-neighbourhood test of cones ``which`` (N,) bool over every valid pixel of a
     z-depth image : (which.sum(), M) bool; ``already`` (which.sum(), M) are the boundaries
-    known to be blocked (their pixels need not be looked at).
+    known to be blocked (their pixels need not be looked at); ``region`` (v0, v1, u0, u1):
+    only pixels there can block (a scan-only frame's window).
 
     Exact for every pixel. When many pixels are in reach, the work is cut without changing
     the answer: first the exact test on every 4th row and column (most blocking is found
@@ -367,7 +408,8 @@ def _pixels_blocked(
     """
     half_angles, lengths = cones.half_angles[which], cones.lengths[which]
     m = cones.boundaries
-    near, idx, r_idx = _in_reach(z, camera, lengths.max() + rho, min_range, max_range, cache)
+    reach = lengths.max() + rho
+    near, idx, r_idx = _in_reach(z, camera, reach, min_range, max_range, cache, region)
     if idx.size == 0:
         return np.zeros((len(lengths), m), dtype=bool)
     if r_idx.min() <= rho:
@@ -416,11 +458,14 @@ def _scan(
     ignore: BoolArray | None = None,
     pixels: _BoundaryPixels | None = None,
     reach: dict[Any, _RawReach | None] | None = None,
+    region: tuple[int, int, int, int] | None = None,
 ) -> ConeScan:
     """:func:`scan_depth` on checked inputs, in a given camera-frame cone frame (``pixels``,
     when given, are this frame's). 16-bit integers are converted where they are read: the
     boundaries' pixels, and at ``rho > 0`` the pixels in reach, found on the integers with
-    the thresholds kept in ``reach`` (without it, or with ``ignore``, the whole image)."""
+    the thresholds kept in ``reach`` (without it, or with ``ignore``, the whole image).
+    ``region``: only pixels there can block (a scan-only frame's window, see
+    :func:`_pixels_blocked`)."""
     if isinstance(z, RawDepth) and (ignore is not None or (rho > 0.0 and reach is None)):
         z = z.metres()
     if pixels is None:
@@ -445,7 +490,7 @@ def _scan(
         if np.any(open_cones):
             blocked[open_cones] |= _pixels_blocked(
                 z, camera, cones, open_cones, blocked[open_cones], frame, rho, min_range,
-                max_range, reach,
+                max_range, reach, region,
             )  # fmt: skip
         known |= blocked
     return ConeScan.from_measurements(blocked, range_m, known, frame, unknown)
@@ -665,13 +710,18 @@ class DepthPerception:
     rng : numpy.random.Generator or int, optional
         Required when the sensor model draws random numbers (``noise_std > 0``, noise,
         dropout, flying pixels).
+    render : {'full', 'scan'}
+        ``full`` (default): every pixel. ``scan``: only the pixels the scan can read (the
+        module docstring, "Scan-only rendering"; not with a sensor model, noise or
+        preprocessing); the scan is the same. Settable (:attr:`render`).
 
     Attributes
     ----------
     timings : dict
         ``render`` and ``scan`` seconds of the last :meth:`scan`.
     frame : DepthFrame or None
-        The last rendered (noisy) depth image, with the camera, ``T_world_cam`` and time.
+        The last rendered (noisy) depth image, with the camera, ``T_world_cam`` and time; a
+        scan-only one has a :attr:`~DepthFrame.window`.
 
     A camera backend (:class:`~vcnav_perception.perception.base.CameraPerception`): a scan
     is :meth:`capture` then :meth:`scan_frame`, which a predictive perception
@@ -697,6 +747,7 @@ class DepthPerception:
         sensor: SensorModel | None = None,
         preprocess: DepthFilter | None = None,
         rng: np.random.Generator | int | None = None,
+        render: str = "full",
     ):
         self.clearance = _check_options(clearance, unknown, sampling)
         if mount not in CAMERA_MOUNTS:
@@ -705,6 +756,7 @@ class DepthPerception:
         self.noise_std = float(noise_std)
         if not (np.isfinite(self.noise_std) and self.noise_std >= 0.0):
             raise InputError(f"must be a finite number >= 0 m, got {noise_std}", field="noise_std")
+        self._sensor_model = sensor  # as given (self.sensor also holds the noise)
         models = [] if sensor is None else [sensor]
         if self.noise_std > 0.0:
             models.append(AxialNoise(self.noise_std, 0.0))
@@ -727,6 +779,31 @@ class DepthPerception:
         self.renderer = DepthRenderer(obstacles, camera)
         self.timings: dict[str, float] = {}
         self.frame: DepthFrame | None = None
+        self._render_mode = "full"
+        self.render = render
+
+    @property
+    def render(self) -> str:
+        """What :meth:`capture` renders: ``full`` or ``scan`` (scan-only frames)."""
+        return self._render_mode
+
+    @render.setter
+    def render(self, mode: str) -> None:
+        if mode not in RENDER_MODES or mode == "auto":
+            raise InputError(f"must be full or scan, got {mode!r}", field="render")
+        if mode == "scan":
+            check_scan_only(self._sensor_model, self.preprocess, self.noise_std)
+        self._render_mode = mode
+
+    @property
+    def scan_only_possible(self) -> bool:
+        """True when :attr:`render` may be ``scan`` (no sensor model, noise or preprocessing)."""
+        return self.sensor is None and self.preprocess is None
+
+    @property
+    def reach(self) -> float:
+        """``l_max + rho``, m: no surface farther from the camera centre blocks a boundary."""
+        return float(self.cones.lengths.max()) + self.clearance
 
     def _render(self, pose: FloatArray, t: float) -> NDArray[np.float32]:
         lo, hi = self.min_range, self.max_range
@@ -741,10 +818,27 @@ class DepthPerception:
         return apply_depth_limits(depth, lo, hi)
 
     def capture(self, state: VehicleState, t: float) -> DepthFrame:
-        """The camera image at ``state`` and time ``t`` (also kept as :attr:`frame`)."""
+        """The camera image at ``state`` and time ``t`` (also kept as :attr:`frame`): the
+        whole image, or with :attr:`render` ``scan`` a scan-only one for ``state``'s cones."""
         t0 = time.perf_counter()
         pose = camera_pose(state.position, state.heading, self.mount)
-        self.frame = DepthFrame(self._render(pose, t), self.scan_camera, pose, t)
+        if self._render_mode == "full":
+            self.frame = DepthFrame(self._render(pose, t), self.scan_camera, pose, t)
+        else:
+            frame_cam = cone_frame(state.heading).rotated(pose[:3, :3].T)
+            samples = _boundary_pixels(self.camera, self.cones, frame_cam, self.sampling)
+            depth, window = self.renderer.render_window(
+                pose,
+                t,
+                frame_cam.axis,
+                float(self.cones.half_angles.max()),
+                self.clearance,
+                self.reach,
+                samples,
+                min_range=self.min_range,
+                max_range=self.max_range,
+            )
+            self.frame = DepthFrame(depth, self.scan_camera, pose, t, window=window)
         self.timings = {"render": time.perf_counter() - t0}
         return self.frame
 
@@ -758,6 +852,16 @@ class DepthPerception:
             raise InputError("needs a depth image with a pose", field="frame")
         r_wc = frame.T_world_cam[:3, :3]
         frame_cam = cone_frame(state.heading).rotated(r_wc.T)
+        window = frame.window
+        if window is not None and not (
+            np.allclose(window.axis, frame_cam.axis, rtol=0.0, atol=1e-12)
+            and window.reach >= self.reach
+        ):
+            raise InputError(
+                "is a scan-only frame rendered for other cones or another heading; scan it "
+                "at the state it was captured at (or capture it with render='full')",
+                field="frame",
+            )
         scan = _scan(
             frame.depth,
             frame.camera,
@@ -769,6 +873,8 @@ class DepthPerception:
             self.min_range,
             self.max_range,
             ignore,
+            # a scan-only frame: no pixel outside the window's cone can block
+            region=None if window is None else window.bounds or (0, 0, 0, 0),
         )
         self.timings["scan"] = time.perf_counter() - t0
         return scan.in_parent(r_wc)
