@@ -286,7 +286,11 @@ def test_compare_on_workers_matches_serial(tmp_path, capsys):
         return [line.rsplit(",", 1)[0] for line in lines]  # the step-time column aside
 
     assert table("pool") == table("serial") and len(table("serial")) == 5
-    assert (tmp_path / "pool" / "fig10-crowd-a_top_view.png").stat().st_size > 1000
+    # the comparison figures, drawn by the workers too, are all there
+    figures = sorted(p.name for p in (tmp_path / "serial").glob("*_*.png"))
+    assert len(figures) == 4
+    for name in figures:
+        assert (tmp_path / "pool" / name).stat().st_size > 1000
 
 
 def test_run_resume_skips_finished_jobs(tmp_path, capsys, monkeypatch):

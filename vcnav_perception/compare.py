@@ -79,6 +79,12 @@ def _fly(run: _Run) -> tuple[dict[str, Any], dict[str, Any], list[dict[str, Any]
     return result.summary, result.trajectory, result.events, list(files.values())
 
 
+def _plot(job: tuple[list[SimulationResult], Path, str]) -> list[Path]:
+    """One scenario's comparison figures (in a worker, beside the flights)."""
+    results, out, name = job
+    return list(plot_comparison(results, out, name).values())
+
+
 def comparison_key(
     scenario: Scenario, planner: str | Planner, perception: str | None, plots: bool
 ) -> str:
@@ -196,13 +202,22 @@ def _run_all(
     done = [s for s in summaries if s is not None]
     write_tables(done, out, title)
     ledger.own([out / "comparison.md", out / "comparison.csv"])
+    jobs = []
     for name in dict.fromkeys(r.scenario.name for r in runs):
         mine = [i for i, r in enumerate(runs) if r.scenario.name == name]
         figures = [out / f"{name}_top_view.png", out / f"{name}_clearance.png"]
         if name not in fresh and all(f.is_file() for f in figures):
             continue
         overlay = [results[i] or _read_back(runs[i], summaries[i]) for i in mine]
-        ledger.own(plot_comparison([r for r in overlay if r is not None], out, name).values())
+        jobs.append(([r for r in overlay if r is not None], out, name))
+    # the figures of each scenario are a task too: on several workers they no longer wait
+    # for one process after the flights
+    plotted = run_tasks(_plot, jobs, workers=workers, backend=backend, address=address,
+                        threads=threads)  # fmt: skip
+    for j, files, error in plotted:
+        if error is not None:
+            raise RuntimeError(f"{jobs[j][2]}: comparison figures: {error}")
+        ledger.own(files)
     return done
 
 
