@@ -114,11 +114,23 @@ def _paper(work: Path, workers: int = 1) -> str:
     return paper_table(jobs)
 
 
+_LETTERS = {"reached": "R", "collided": "C", "trapped": "T", "timeout": "X"}
+
+
+def _outcome_cell(run: dict[str, Any] | None) -> str:
+    """A run's outcome letter and minimum clearance (``R 0.119``, ``C −0.058``), ``-`` for
+    no run."""
+    if run is None:
+        return "-"
+    c = run["min_clearance_m"]
+    value = "-" if c is None else f"{c:.3f}".replace("-", "−")
+    return f"{_LETTERS[run['outcome']]} {value}"
+
+
 def paper_table(jobs: Sequence[tuple[str, list[dict[str, Any]]]]) -> str:
     """The outcome grid of the paper-figures pipeline (``R``/``C``/``T``/``X`` and minimum
     clearance per scenario and planner, one column group per job), then the times to goal
     where both vision-cone planners reached it."""
-    letters = {"reached": "R", "collided": "C", "trapped": "T", "timeout": "X"}
     planners: list[str] = []
     scenarios: list[str] = []
     cells: dict[tuple[str, str, str], dict[str, Any]] = {}
@@ -133,16 +145,7 @@ def paper_table(jobs: Sequence[tuple[str, list[dict[str, Any]]]]) -> str:
         "|---|" + "---|" * len(head),
     ]
     for sc in scenarios:
-        row = []
-        for job, _ in jobs:
-            for p in planners:
-                run = cells.get((job, sc, p))
-                if run is None:
-                    row.append("-")
-                    continue
-                clearance = run["min_clearance_m"]
-                value = "-" if clearance is None else f"{clearance:.3f}".replace("-", "−")
-                row.append(f"{letters[run['outcome']]} {value}")
+        row = [_outcome_cell(cells.get((job, sc, p))) for job, _ in jobs for p in planners]
         lines.append(f"| {sc} | " + " | ".join(row) + " |")
     lines += [
         "",
@@ -266,7 +269,6 @@ def crossing_table(jobs: Sequence[tuple[str, list[dict[str, Any]]]]) -> str:
     from .resources import builtin_names, resolve
     from .scenario import load_scenario
 
-    letters = {"reached": "R", "collided": "C", "trapped": "T", "timeout": "X"}
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     builtins: list[str] = []
     for _, summaries in jobs:
@@ -310,15 +312,10 @@ def crossing_table(jobs: Sequence[tuple[str, list[dict[str, Any]]]]) -> str:
         "|---|" + "---|" * len(keys),
     ]
     for name in builtins:
-        row = []
-        for key in keys:
-            run = next((r for r in groups[key] if r["scenario"] == name), None)
-            if run is None:
-                row.append("-")
-                continue
-            c = run["min_clearance_m"]
-            value = "-" if c is None else f"{c:.3f}".replace("-", "−")
-            row.append(f"{letters[run['outcome']]} {value}")
+        row = [
+            _outcome_cell(next((r for r in groups[key] if r["scenario"] == name), None))
+            for key in keys
+        ]
         lines.append(f"| {name}{' †' if broken[name] else ''} | " + " | ".join(row) + " |")
     notes = [f"{n}: {'; '.join(v)}" for n, v in broken.items() if v]
     if notes:
