@@ -663,6 +663,17 @@ def natural_key(path: Path | str) -> list[Any]:
     return [float(p) if i % 2 else p for i, p in enumerate(parts)]
 
 
+def depth_folder_files(folder: Path) -> list[Path]:
+    """The depth images (:data:`DEPTH_SUFFIXES`) of a folder, in natural name order; none
+    when it is not a folder."""
+    if not folder.is_dir():
+        return []
+    return sorted(
+        (p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in DEPTH_SUFFIXES),
+        key=natural_key,
+    )
+
+
 def stem_time(path: Path) -> float | None:
     """A file's name as a timestamp in seconds when it is a decimal number
     (``1305031102.160407.png``); an integer name (``000123.png``) is a frame number: ``None``."""

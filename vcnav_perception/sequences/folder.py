@@ -36,6 +36,7 @@ from .base import (
     PoseTrack,
     ReadOptions,
     decoding_for,
+    depth_folder_files,
     file_details,
     file_entry,
     find_intrinsics,
@@ -112,12 +113,9 @@ def folder_files(path: Path) -> tuple[Path, list[Path]]:
     if path.is_file():
         return path.parent, [path]
     for folder in (path, path / "depth"):
-        if folder.is_dir():
-            files = [
-                p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in DEPTH_SUFFIXES
-            ]
-            if files:
-                return path, sorted(files, key=natural_key)
+        files = depth_folder_files(folder)
+        if files:
+            return path, files
     return path, []
 
 

@@ -23,18 +23,17 @@ import numpy as np
 from ..camera import PinholeCamera
 from ..errors import InputError
 from .base import (
-    DEPTH_SUFFIXES,
     Cameras,
     Decoding,
     FrameEntry,
     PoseTrack,
     ReadOptions,
     decoding_for,
+    depth_folder_files,
     file_details,
     file_entry,
     find_intrinsics,
     missing_intrinsics,
-    natural_key,
     nominal_camera,
     read_camera_yaml,
     read_pose_file,
@@ -124,18 +123,10 @@ def read_log(path: Path) -> dict[int, np.ndarray]:
     return poses
 
 
-def depth_folder_files(folder: Path) -> list[Path]:
-    """The depth images of a folder, in natural name order."""
-    return sorted(
-        (p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in DEPTH_SUFFIXES),
-        key=natural_key,
-    )
-
-
 def open_redwood(path: Path, options: ReadOptions) -> RedwoodSequence:
     """Open a Redwood / Open3D folder (``depth/`` and a ``.log`` or an intrinsic JSON)."""
     folder = path / "depth"
-    files = depth_folder_files(folder) if folder.is_dir() else []
+    files = depth_folder_files(folder)
     if not files:
         raise InputError("holds no depth/ folder of images", file=path)
     intrinsics = find_intrinsics(path, options, "camera_intrinsic.json", "*.json")
