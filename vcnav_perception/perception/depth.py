@@ -373,15 +373,6 @@ def _in_reach(
     return near, (rows + v0) * w + (cols + u0), r_in.ravel()[local]
 
 
-def _boundary_pixels(
-    camera: PinholeCamera, cones: VisionCones, frame: ConeFrame, sampling: str
-) -> NDArray[np.intp]:
-    """Flat indices of every pixel :func:`_scan` reads a boundary's own sample from (the
-    in-view boundaries' nearest pixels, and with ``bilinear`` their 4 corners, clipped
-    into the image) : (K,) int, repeats possible."""
-    return _BoundaryPixels.of(camera, cones, frame, sampling).index.ravel()
-
-
 def _pixels_blocked(
     z: NDArray[Any] | RawDepth,
     camera: PinholeCamera,
@@ -780,6 +771,9 @@ class DepthPerception:
         self.timings: dict[str, float] = {}
         self.frame: DepthFrame | None = None
         self._render_mode = "full"
+        #: The boundaries' pixels a scan-only :meth:`capture` rendered, for the scan of
+        #: that frame at that heading (found once per step, not twice).
+        self._captured: tuple[DepthFrame, tuple[float, ...], _BoundaryPixels] | None = None
         self.render = render
 
     @property
@@ -826,7 +820,8 @@ class DepthPerception:
             self.frame = DepthFrame(self._render(pose, t), self.scan_camera, pose, t)
         else:
             frame_cam = cone_frame(state.heading).rotated(pose[:3, :3].T)
-            samples = _boundary_pixels(self.camera, self.cones, frame_cam, self.sampling)
+            pixels = _BoundaryPixels.of(self.camera, self.cones, frame_cam, self.sampling)
+            samples = pixels.index.ravel()  # each boundary's own sample, rendered in full
             depth, window = self.renderer.render_window(
                 pose,
                 t,
@@ -839,8 +834,18 @@ class DepthPerception:
                 max_range=self.max_range,
             )
             self.frame = DepthFrame(depth, self.scan_camera, pose, t, window=window)
+            self._captured = (self.frame, tuple(state.heading), pixels)
         self.timings = {"render": time.perf_counter() - t0}
         return self.frame
+
+    def _pixels_of(self, frame: DepthFrame, state: VehicleState) -> _BoundaryPixels | None:
+        """The boundaries' pixels :meth:`capture` found for ``frame`` at ``state``'s heading,
+        else ``None`` (the scan finds them)."""
+        if self._captured is None:
+            return None
+        captured, heading, pixels = self._captured
+        same = captured is frame and heading == tuple(state.heading)
+        return pixels if same and frame.camera is self.camera else None
 
     def scan_frame(
         self, frame: DepthFrame, state: VehicleState, *, ignore: BoolArray | None = None
@@ -873,6 +878,7 @@ class DepthPerception:
             self.min_range,
             self.max_range,
             ignore,
+            pixels=self._pixels_of(frame, state),
             # a scan-only frame: no pixel outside the window's cone can block
             region=None if window is None else window.bounds or (0, 0, 0, 0),
         )
