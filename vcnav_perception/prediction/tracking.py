@@ -1275,9 +1275,10 @@ def tracked_pixels(
     r = np.broadcast_to(np.asarray(radii, dtype=np.float64), (len(c),))
     cam = (c - pose[:3, 3]) @ pose[:3, :3]
     mask = np.zeros(camera.shape, dtype=bool)
-    flat = mask.reshape(-1)
+    # the rays are separable (x by column, y by row, z = 1): two 1-D lookups, no gather of
+    # (P, 3) rays
     rays = camera.pixel_rays
-    width = camera.width
+    xs, ys = rays[0, :, 0], rays[:, 0, 1]
     # only the bounding box of the pixels within max_depth can hold any (one pass)
     box = (0, camera.height, 0, camera.width)
     if len(c) and np.isfinite(max_depth):
@@ -1299,15 +1300,18 @@ def tracked_pixels(
         if v0 >= v1 or u0 >= u1:
             continue
         zw = z[v0:v1, u0:u1]
-        with np.errstate(invalid="ignore"):
-            near = (zw <= max_depth) & (np.abs(zw - cam[i, 2]) <= r[i])  # NaN, inf: False
+        x, y, zc = cam[i]
+        with np.errstate(invalid="ignore"):  # within the sphere's depth span: NaN, inf out
+            near = (zw <= min(max_depth, zc + r[i])) & (zw >= zc - r[i])
         dv, du = np.nonzero(near)
         if dv.size == 0:
             continue
-        v, u = dv + v0, du + u0
-        points = rays[v, u] * z[v, u][:, None].astype(np.float64)
-        inside = np.einsum("pi,pi->p", points - cam[i], points - cam[i]) <= r[i] ** 2
-        flat[v[inside] * width + u[inside]] = True
+        zz = zw[dv, du].astype(np.float64)
+        dx = xs[du + u0] * zz - x
+        dy = ys[dv + v0] * zz - y
+        dz = zz - zc
+        inside = dx * dx + dy * dy + dz * dz <= r[i] ** 2
+        mask[dv[inside] + v0, du[inside] + u0] = True
     return mask
 
 
