@@ -36,7 +36,7 @@ from .perception.base import Perception
 from .perception.predictive import PredictivePerception, TrackedSource
 from .planners.base import Observation, ObstacleSpheres, Planner
 from .prediction.moving_spheres import Prediction
-from .prediction.tracking import TrackEvaluator, spheres_in_view
+from .prediction.tracking import TrackEvaluator, spheres_measured
 from .registry import COVERING_SPHERES, build_perception, build_planner, set_render
 from .scenario import Scenario
 from .vision.scan import ConeScan
@@ -426,7 +426,12 @@ class Simulation:
             if isinstance(sense.source, TrackedSource)
             else np.inf
         )
-        visible = spheres_in_view(centers, radii, frame.camera, frame.T_world_cam, reach)
+        if frame.depth is None:  # an unusable frame measured nothing
+            visible = np.zeros(len(centers), dtype=bool)
+        else:
+            visible = spheres_measured(
+                frame.depth, frame.camera, frame.T_world_cam, centers, radii, reach
+            )
         moving = np.array([not isinstance(o.motion, Static) for o in obstacles], dtype=bool)
         self.track_evaluator.update(
             tracks, centers, obstacles.velocities(t), radii, visible, moving=moving

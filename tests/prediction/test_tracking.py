@@ -29,6 +29,7 @@ from vcnav_perception.prediction.tracking import (
     TrackEvaluator,
     detect_obstacles,
     spheres_in_view,
+    spheres_measured,
     tracked_pixels,
 )
 from vcnav_perception.vision.cones import VisionCones, cone_frame
@@ -316,6 +317,27 @@ def test_tracked_pixels_are_the_obstacles_pixels():
     near = tracked_pixels(depth, VGA, pose, [ball.sphere_center(0.0)], [ball.radius + 0.01],
                           max_depth=3.6)  # fmt: skip
     assert 0 < near.sum() < mine.sum() and not np.any(near & ~mine)
+
+
+def test_spheres_measured_are_in_view_and_not_hidden():
+    # a ball in the open, one hidden behind a box, one behind the camera, one beyond range
+    pose = camera_pose([0.0, 0.0, 5.0], [1.0, 0.0, 0.0])
+    seen = _ball("seen", [6.0, 1.5, 5.0], 0.5)
+    hidden = _ball("hidden", [8.0, -1.5, 5.0], 0.5)
+    box = trimesh.creation.box(extents=(0.2, 2.0, 2.0)).apply_translation([4.0, -0.75, 5.0])
+    behind = _ball("behind", [-3.0, 0.0, 5.0], 0.5)
+    far = _ball("far", [11.0, 2.0, 5.0], 0.5)
+    balls = [seen, hidden, behind, far]
+    depth = render_depth([b.world_mesh(0.0) for b in balls] + [box], VGA, pose)
+    centers = [b.sphere_center(0.0) for b in balls]
+    radii = [b.radius + 0.01 for b in balls]
+    frustum = spheres_in_view(centers, radii, VGA, pose, max_range=10.0)
+    assert frustum.tolist() == [True, True, False, False]
+    measured = spheres_measured(depth, VGA, pose, centers, radii, max_range=10.0)
+    assert measured.tolist() == [True, False, False, False]
+    # nothing measured at all (an image of dropouts): nothing in view
+    blank = np.full(VGA.shape, np.nan, dtype=np.float32)
+    assert not spheres_measured(blank, VGA, pose, centers, radii, max_range=10.0).any()
 
 
 def test_evaluator_counts_switches_false_tracks_and_misses():

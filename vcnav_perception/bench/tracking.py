@@ -33,8 +33,10 @@ smaller cases). What ``prediction: tracked`` costs per step is ``vcnav bench ste
     ``vcone-modified``), each flight until its first collision, and prints one row per
     flight and one per planner and sensor: flights reached without collision, centre and
     velocity errors pooled over every match (median, p95), the share of (frame, mover in
-    view) pairs with a matched moving track, misses, false tracks (ids and frames; a track
-    on static structure is one), ID switches and runs the tracker itself reported degraded
+    view) pairs with a matched moving track (in view: measured in the frame, not hidden
+    behind something nearer, :func:`~vcnav_perception.prediction.tracking.spheres_measured`),
+    misses, false tracks (ids and frames; a track on static structure is one), ID switches
+    and runs the tracker itself reported degraded
     (:class:`~vcnav_perception.prediction.tracking.TrackerHealth`).
 
 Measured segmentation (2026-12-15, on the 48 crossing scenarios plus ``fig09_moving``,
@@ -80,6 +82,7 @@ from ..prediction.tracking import (
     TrackEvaluator,
     detect_obstacles,
     spheres_in_view,
+    spheres_measured,
 )
 from ..scenario import Scenario, load_scenario
 from ..simulation import Simulation, StepRecord
@@ -254,8 +257,11 @@ class TrackingProbe:
         visible = spheres_in_view(centers, radii, camera, pose, self.config.max_range)
         self.last_in_view[visible] = t
         moving = np.array([not isinstance(o.motion, Static) for o in obstacles], dtype=bool)
+        measured = spheres_measured(
+            image.depth, camera, pose, centers, radii, self.config.max_range
+        )
         self.evaluator.update(
-            tracks, centers, obstacles.velocities(t), radii, visible, moving=moving
+            tracks, centers, obstacles.velocities(t), radii, measured, moving=moving
         )
         known = np.flatnonzero(t - self.last_in_view <= self.config.persist_time)
         oracle = oracle_spheres(

@@ -141,6 +141,7 @@ __all__ = [
     "decimate_depth",
     "detect_obstacles",
     "spheres_in_view",
+    "spheres_measured",
     "tracked_pixels",
 ]
 
@@ -1237,6 +1238,50 @@ def spheres_in_view(
     return out
 
 
+def spheres_measured(
+    depth: ArrayLike,
+    camera: PinholeCamera,
+    T_world_cam: ArrayLike,
+    centers: ArrayLike,
+    radii: ArrayLike,
+    max_range: float = np.inf,
+) -> BoolArray:
+    """Which spheres the depth image measures : (K,) bool: in the view frustum within
+    ``max_range`` z-depth (:func:`spheres_in_view`) *and* holding the measured surface point
+    of at least one pixel within ``max_range`` (:func:`tracked_pixels` of that sphere alone).
+
+    The scorer's *in view* (:class:`TrackEvaluator`): a mover hidden behind furniture, a
+    pillar or a wall is inside the frustum but not seen, and no tracker can be asked to
+    confirm it then (issue 20: in ``furnished_front_left_v050`` through ``d435``, 45 of the
+    79 frames the frustum test counted had not one pixel on the mover). For the true
+    covering spheres of the simulator, a measured point inside one lies on that obstacle
+    (nothing else can be inside a solid obstacle's covering sphere, up to the empty space
+    of a non-spherical shape and the sensor's noise at the sphere's rim).
+
+    Parameters
+    ----------
+    depth : (H, W) float
+        Z-depth, m (``NaN``, ``+inf``: nothing measured).
+    camera : PinholeCamera
+    T_world_cam : (4, 4) float
+    centers : (K, 3) float
+        World sphere centres, m.
+    radii : (K,) float
+        m.
+    max_range : float
+        m.
+    """
+    c = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
+    r = np.broadcast_to(np.asarray(radii, dtype=np.float64), (len(c),))
+    out = spheres_in_view(c, r, camera, T_world_cam, max_range)
+    for i in np.flatnonzero(out):  # a handful of obstacles
+        pixels = tracked_pixels(
+            depth, camera, T_world_cam, c[i : i + 1], r[i : i + 1], max_depth=max_range
+        )
+        out[i] = bool(pixels.any())
+    return out
+
+
 def tracked_pixels(
     depth: ArrayLike,
     camera: PinholeCamera,
@@ -1342,7 +1387,9 @@ class TrackingMetrics:
     missed : int
         (frame, moving obstacle in view) pairs without a matched track.
     in_view : int
-        (frame, moving obstacle in view) pairs.
+        (frame, moving obstacle in view) pairs: in view is *measured in the frame*
+        (:func:`spheres_measured`: inside the frustum and not hidden behind something
+        nearer), as the callers pass ``visible``.
     tracked_in_view_share : float or None
         Share of ``in_view`` with a matched track (``None``: no mover was in view).
     velocity_error_median, velocity_error_p95, velocity_error_max : float or None
@@ -1414,8 +1461,9 @@ class TrackEvaluator:
         radii : (K,) float
             True covering radii, m.
         visible : (K,) bool, optional
-            Which obstacles a tracker could see now (:func:`spheres_in_view`); unmatched
-            visible obstacles count as missed. Default: none counted.
+            Which obstacles a tracker could see now: measured in the frame, not only inside
+            its frustum (:func:`spheres_measured`); unmatched visible obstacles count as
+            missed. Default: none counted.
         moving : (K,) bool, optional
             Which obstacles move (the others are static structure: not objects). Default:
             all.
