@@ -450,34 +450,37 @@ def detect_obstacles(
 
 
 class _Groups:
-    """Per-cluster reductions of per-point values (points sorted by cluster once)."""
+    """Per-cluster reductions of per-point values, the points sorted by cluster (``labels``
+    non-decreasing, every cluster ``0 .. count-1`` holding a point): each reduction is one
+    ``reduceat`` over contiguous runs, no gather."""
 
     def __init__(self, labels: IntArray, count: int):
         self.labels = labels
-        self.order = np.argsort(labels, kind="stable")
-        self.starts = np.searchsorted(labels[self.order], np.arange(count))
+        self.starts = np.searchsorted(labels, np.arange(count))
 
     def min(self, values: FloatArray) -> FloatArray:
-        return np.minimum.reduceat(values[self.order], self.starts)
+        return np.minimum.reduceat(values, self.starts)
 
     def max(self, values: FloatArray) -> FloatArray:
-        return np.maximum.reduceat(values[self.order], self.starts)
+        return np.maximum.reduceat(values, self.starts)
 
     def sum(self, values: FloatArray) -> FloatArray:
-        return np.add.reduceat(values[self.order], self.starts, axis=0)
+        return np.add.reduceat(values, self.starts, axis=0)
 
     def median(self, values: FloatArray, where: BoolArray | None = None) -> FloatArray:
         """Lower median of each cluster's values (of those ``where`` is true, in clusters
-        where it is true for any)."""
+        where it is true for any): one partial sort (``np.partition``) per cluster's run."""
         n = len(self.starts)
         labels = self.labels
         if where is not None:
             use = _where_or_all(labels, where, n)
             values, labels = values[use], labels[use]
-        order = np.lexsort((values, labels))
-        starts = np.searchsorted(labels[order], np.arange(n))
-        counts = np.diff(np.append(starts, len(labels)))
-        return values[order[starts + (counts - 1) // 2]]
+        bounds = np.append(np.searchsorted(labels, np.arange(n)), len(labels))
+        out = np.empty(n, dtype=values.dtype)
+        for k in range(n):  # a few dozen clusters at most
+            run = values[bounds[k] : bounds[k + 1]]
+            out[k] = np.partition(run, (len(run) - 1) // 2)[(len(run) - 1) // 2]
+        return out
 
 
 def _where_or_all(labels: IntArray, where: BoolArray, n: int) -> BoolArray:
@@ -574,12 +577,14 @@ def decimate_depth(
     if len(near_values) == 1:
         z = near_values[0].astype(np.float64)
     else:  # sort the four samples (a sorting network), take the median of the near ones
-        a, b, c, d = (v.astype(np.float64) for v in near_values)
+        # in the image's own dtype (min and max are exact), the three lowest in float64 after
+        a, b, c, d = near_values
         a, b = np.minimum(a, b), np.maximum(a, b)
         c, d = np.minimum(c, d), np.maximum(c, d)
         a, c = np.minimum(a, c), np.maximum(a, c)
-        b, d = np.minimum(b, d), np.maximum(b, d)
+        b = np.minimum(b, d)  # the largest (max(b, d)) is never used
         b, c = np.minimum(b, c), np.maximum(b, c)
+        a, b, c = (v.astype(np.float64) for v in (a, b, c))
         with np.errstate(invalid="ignore"):
             # two samples farther apart than a depth step straddle an edge: the nearer one
             two = np.where(b - a <= cfg.depth_jump + cfg.depth_jump_ratio * a, 0.5 * (a + b), a)
@@ -624,11 +629,15 @@ def _detect(
         return _no_detections(time, labels, s, unknown_share)
 
     keep = crop_labels >= 0
-    lab = crop_labels[keep]
+    # the clustered pixels sorted by cluster once (stable: row-major within a cluster)
+    kr, kc = np.nonzero(keep)
+    order = np.argsort(crop_labels[kr, kc], kind="stable")
+    kr, kc = kr[order], kc[order]
+    lab = crop_labels[kr, kc]
     n = len(ids)
     groups = _Groups(lab, n)
-    p = rays[keep] * z[keep][:, None]  # camera-frame points (P, 3)
-    unit = block_units[box][keep]
+    p = rays[kr, kc] * z[kr, kc][:, None]  # camera-frame points (P, 3)
+    unit = block_units[box][kr, kc]
     m = groups.sum(unit)
     m /= np.linalg.norm(m, axis=1, keepdims=True)
     # re-centre the axis on the middle of the cluster's extent in the tangent plane at m
@@ -674,14 +683,14 @@ def _detect(
     border[:, 0] |= c0 == 0
     border[:, -1] |= c1 == w
     flags = _truncation(z, crop_labels, unknown, border, cfg)
-    cut, beside_unknown, outline = (x[keep] for x in flags)
+    cut, beside_unknown, outline = (x[kr, kc] for x in flags)
     # unknown pixels cut a cluster when they line a large part of its outline (a view
     # into a hole, a blank band); the odd dropout pixel or a shadow's sliver does not
     holes = groups.sum(beside_unknown.astype(np.float64))
     truncated = (groups.max(cut.astype(np.int8)) > 0) | (
         holes > cfg.unknown_outline_share * groups.sum(outline.astype(np.float64))
     )
-    at_border = groups.max(border[keep].astype(np.int8)) > 0
+    at_border = groups.max(border[kr, kc].astype(np.int8)) > 0
     return Detections(
         time=time,
         centers=centers_cam @ pose[:3, :3].T + pose[:3, 3],
