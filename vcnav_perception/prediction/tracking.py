@@ -402,12 +402,12 @@ def _truncation(
     outline = border.copy()
     valid = labels >= 0
     for a, b in ((np.s_[:, :-1], np.s_[:, 1:]), (np.s_[:-1, :], np.s_[1:, :])):
+        other = labels[a] != labels[b]  # symmetric: one test for both directions
         for here, there in ((a, b), (b, a)):
             zh, zt = z[here], z[there]
-            other = labels[there] != labels[here]
-            with np.errstate(invalid="ignore"):
+            with np.errstate(invalid="ignore"):  # NaN on either side: not nearer
                 nearer = zt < zh - cfg.depth_jump - cfg.depth_jump_ratio * zt
-            nearer &= ~np.isnan(zt) & other
+            nearer &= other
             flag[here] |= nearer
             beside_unknown[here] |= unknown[there]
             outline[here] |= other
@@ -457,6 +457,12 @@ class _Groups:
     def __init__(self, labels: IntArray, count: int):
         self.labels = labels
         self.starts = np.searchsorted(labels, np.arange(count))
+        self.counts = np.diff(np.append(self.starts, len(labels)))
+
+    def spread(self, values: NDArray[Any]) -> NDArray[Any]:
+        """Per-cluster ``values`` (n, ...) given to each point (P, ...): ``values[labels]``
+        as one contiguous repeat."""
+        return np.repeat(values, self.counts, axis=0)
 
     def min(self, values: FloatArray) -> FloatArray:
         return np.minimum.reduceat(values, self.starts)
@@ -652,10 +658,10 @@ def _detect(
         ],
         axis=1,
     )
-    along = np.einsum("pi,pi->p", unit, m[lab])
+    along = np.einsum("pi,pi->p", unit, groups.spread(m))
     middle, half_width = [], []
     for e in (e1, e2):
-        x = np.einsum("pi,pi->p", unit, e[lab]) / along  # tangent-plane coordinate
+        x = np.einsum("pi,pi->p", unit, groups.spread(e)) / along  # tangent-plane coordinate
         lo, hi = groups.min(x), groups.max(x)
         middle.append(0.5 * (lo + hi))
         half_width.append(0.5 * (hi - lo))
@@ -669,13 +675,14 @@ def _detect(
     # axis lies at range d (cos beta - sqrt(sin^2 alpha - sin^2 beta)); the median of the
     # points' d, not the nearest point (whose noise is all on one side), over the inner
     # points (sin beta <= INNER sin alpha), where an error in alpha matters least
-    cos_b = np.clip(np.einsum("pi,pi->p", unit, m[lab]), -1.0, 1.0)
-    sin2_b = np.minimum(1.0 - cos_b**2, sin_a[lab] ** 2)
-    shape = cos_b - np.sqrt(sin_a[lab] ** 2 - sin2_b)
-    inner = sin2_b <= (_INNER * sin_a[lab]) ** 2
+    cos_b = np.clip(np.einsum("pi,pi->p", unit, groups.spread(m)), -1.0, 1.0)
+    sin_a_p = groups.spread(sin_a)
+    sin2_b = np.minimum(1.0 - cos_b**2, sin_a_p**2)
+    shape = cos_b - np.sqrt(sin_a_p**2 - sin2_b)
+    inner = sin2_b <= (_INNER * sin_a_p) ** 2
     dist = groups.median(np.linalg.norm(p, axis=1) / np.maximum(shape, 1e-3), inner)
     centers_cam = m * dist[:, None]
-    farthest = np.sqrt(groups.max(np.sum((p - centers_cam[lab]) ** 2, axis=1)))
+    farthest = np.sqrt(groups.max(np.sum((p - groups.spread(centers_cam)) ** 2, axis=1)))
     radii = np.maximum(dist * sin_a, farthest)
     border = np.zeros(z.shape, dtype=bool)
     border[0, :] |= r0 == 0
