@@ -110,7 +110,9 @@ Per frame (:meth:`Tracker.update`):
    tracks lost in view, and when that makes the run degraded, the reason and the setting.
 
 Cost: a few dozen vectorised passes over the decimated image's valid bounding box and the
-clustered pixels, and arrays of a few tracks; no loop over pixels or tracks.
+clustered pixels (sorted by cluster once, so that every per-cluster reduction runs over
+contiguous runs), and arrays of a few tracks; no loop over pixels or tracks (one partial
+sort per cluster for the median of step 3).
 """
 
 from __future__ import annotations
