@@ -1342,9 +1342,18 @@ def tracked_pixels(
     # (P, 3) rays
     rays = camera.pixel_rays
     xs, ys = rays[0, :, 0], rays[:, 0, 1]
-    # only the bounding box of the pixels within max_depth can hold any (one pass)
+    windows = []  # each track's screen rectangle (v0, v1, u0, u1)
+    for i in range(len(c)):
+        if cam[i, 2] - r[i] > max_depth:
+            continue
+        bounds = sphere_pixel_bounds(cam[i], r[i], camera)
+        if bounds is not None:
+            windows.append((i, *bounds))
+    # only the bounding box of the pixels within max_depth can hold any: one pass over the
+    # image, worth it only when the windows add up to more than half of it
     box = (0, camera.height, 0, camera.width)
-    if len(c) and np.isfinite(max_depth):
+    area = sum((w[2] - w[1]) * (w[4] - w[3]) for w in windows)
+    if windows and np.isfinite(max_depth) and 2 * area > z.size:
         with np.errstate(invalid="ignore"):
             reach = z <= max_depth
         rows = np.flatnonzero(reach.any(axis=1))
@@ -1352,14 +1361,9 @@ def tracked_pixels(
             return mask
         cols = np.flatnonzero(reach.any(axis=0))
         box = (int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1)
-    for i in range(len(c)):  # one window per track
-        if cam[i, 2] - r[i] > max_depth:
-            continue
-        bounds = sphere_pixel_bounds(cam[i], r[i], camera)
-        if bounds is None:
-            continue
-        v0, v1 = max(bounds[0], box[0]), min(bounds[1], box[1])
-        u0, u1 = max(bounds[2], box[2]), min(bounds[3], box[3])
+    for i, b0, b1, b2, b3 in windows:  # one window per track
+        v0, v1 = max(b0, box[0]), min(b1, box[1])
+        u0, u1 = max(b2, box[2]), min(b3, box[3])
         if v0 >= v1 or u0 >= u1:
             continue
         zw = z[v0:v1, u0:u1]
