@@ -110,7 +110,9 @@ Per frame (:meth:`Tracker.update`):
    tracks lost in view, and when that makes the run degraded, the reason and the setting.
 
 Cost: a few dozen vectorised passes over the decimated image's valid bounding box and the
-clustered pixels, and arrays of a few tracks; no loop over pixels or tracks.
+clustered pixels (sorted by cluster once, so that every per-cluster reduction runs over
+contiguous runs), and arrays of a few tracks; no loop over pixels or tracks (one partial
+sort per cluster for the median of step 3).
 """
 
 from __future__ import annotations
@@ -141,6 +143,7 @@ __all__ = [
     "decimate_depth",
     "detect_obstacles",
     "spheres_in_view",
+    "spheres_measured",
     "tracked_pixels",
 ]
 
@@ -401,12 +404,12 @@ def _truncation(
     outline = border.copy()
     valid = labels >= 0
     for a, b in ((np.s_[:, :-1], np.s_[:, 1:]), (np.s_[:-1, :], np.s_[1:, :])):
+        other = labels[a] != labels[b]  # symmetric: one test for both directions
         for here, there in ((a, b), (b, a)):
             zh, zt = z[here], z[there]
-            other = labels[there] != labels[here]
-            with np.errstate(invalid="ignore"):
+            with np.errstate(invalid="ignore"):  # NaN on either side: not nearer
                 nearer = zt < zh - cfg.depth_jump - cfg.depth_jump_ratio * zt
-            nearer &= ~np.isnan(zt) & other
+            nearer &= other
             flag[here] |= nearer
             beside_unknown[here] |= unknown[there]
             outline[here] |= other
@@ -449,34 +452,43 @@ def detect_obstacles(
 
 
 class _Groups:
-    """Per-cluster reductions of per-point values (points sorted by cluster once)."""
+    """Per-cluster reductions of per-point values, the points sorted by cluster (``labels``
+    non-decreasing, every cluster ``0 .. count-1`` holding a point): each reduction is one
+    ``reduceat`` over contiguous runs, no gather."""
 
     def __init__(self, labels: IntArray, count: int):
         self.labels = labels
-        self.order = np.argsort(labels, kind="stable")
-        self.starts = np.searchsorted(labels[self.order], np.arange(count))
+        self.starts = np.searchsorted(labels, np.arange(count))
+        self.counts = np.diff(np.append(self.starts, len(labels)))
+
+    def spread(self, values: NDArray[Any]) -> NDArray[Any]:
+        """Per-cluster ``values`` (n, ...) given to each point (P, ...): ``values[labels]``
+        as one contiguous repeat."""
+        return np.repeat(values, self.counts, axis=0)
 
     def min(self, values: FloatArray) -> FloatArray:
-        return np.minimum.reduceat(values[self.order], self.starts)
+        return np.minimum.reduceat(values, self.starts)
 
     def max(self, values: FloatArray) -> FloatArray:
-        return np.maximum.reduceat(values[self.order], self.starts)
+        return np.maximum.reduceat(values, self.starts)
 
     def sum(self, values: FloatArray) -> FloatArray:
-        return np.add.reduceat(values[self.order], self.starts, axis=0)
+        return np.add.reduceat(values, self.starts, axis=0)
 
     def median(self, values: FloatArray, where: BoolArray | None = None) -> FloatArray:
         """Lower median of each cluster's values (of those ``where`` is true, in clusters
-        where it is true for any)."""
+        where it is true for any): one partial sort (``np.partition``) per cluster's run."""
         n = len(self.starts)
         labels = self.labels
         if where is not None:
             use = _where_or_all(labels, where, n)
             values, labels = values[use], labels[use]
-        order = np.lexsort((values, labels))
-        starts = np.searchsorted(labels[order], np.arange(n))
-        counts = np.diff(np.append(starts, len(labels)))
-        return values[order[starts + (counts - 1) // 2]]
+        bounds = np.append(np.searchsorted(labels, np.arange(n)), len(labels))
+        out = np.empty(n, dtype=values.dtype)
+        for k in range(n):  # a few dozen clusters at most
+            run = values[bounds[k] : bounds[k + 1]]
+            out[k] = np.partition(run, (len(run) - 1) // 2)[(len(run) - 1) // 2]
+        return out
 
 
 def _where_or_all(labels: IntArray, where: BoolArray, n: int) -> BoolArray:
@@ -573,12 +585,14 @@ def decimate_depth(
     if len(near_values) == 1:
         z = near_values[0].astype(np.float64)
     else:  # sort the four samples (a sorting network), take the median of the near ones
-        a, b, c, d = (v.astype(np.float64) for v in near_values)
+        # in the image's own dtype (min and max are exact), the three lowest in float64 after
+        a, b, c, d = near_values
         a, b = np.minimum(a, b), np.maximum(a, b)
         c, d = np.minimum(c, d), np.maximum(c, d)
         a, c = np.minimum(a, c), np.maximum(a, c)
-        b, d = np.minimum(b, d), np.maximum(b, d)
+        b = np.minimum(b, d)  # the largest (max(b, d)) is never used
         b, c = np.minimum(b, c), np.maximum(b, c)
+        a, b, c = (v.astype(np.float64) for v in (a, b, c))
         with np.errstate(invalid="ignore"):
             # two samples farther apart than a depth step straddle an edge: the nearer one
             two = np.where(b - a <= cfg.depth_jump + cfg.depth_jump_ratio * a, 0.5 * (a + b), a)
@@ -623,11 +637,15 @@ def _detect(
         return _no_detections(time, labels, s, unknown_share)
 
     keep = crop_labels >= 0
-    lab = crop_labels[keep]
+    # the clustered pixels sorted by cluster once (stable: row-major within a cluster)
+    kr, kc = np.nonzero(keep)
+    order = np.argsort(crop_labels[kr, kc], kind="stable")
+    kr, kc = kr[order], kc[order]
+    lab = crop_labels[kr, kc]
     n = len(ids)
     groups = _Groups(lab, n)
-    p = rays[keep] * z[keep][:, None]  # camera-frame points (P, 3)
-    unit = block_units[box][keep]
+    p = rays[kr, kc] * z[kr, kc][:, None]  # camera-frame points (P, 3)
+    unit = block_units[box][kr, kc]
     m = groups.sum(unit)
     m /= np.linalg.norm(m, axis=1, keepdims=True)
     # re-centre the axis on the middle of the cluster's extent in the tangent plane at m
@@ -642,10 +660,10 @@ def _detect(
         ],
         axis=1,
     )
-    along = np.einsum("pi,pi->p", unit, m[lab])
+    along = np.einsum("pi,pi->p", unit, groups.spread(m))
     middle, half_width = [], []
     for e in (e1, e2):
-        x = np.einsum("pi,pi->p", unit, e[lab]) / along  # tangent-plane coordinate
+        x = np.einsum("pi,pi->p", unit, groups.spread(e)) / along  # tangent-plane coordinate
         lo, hi = groups.min(x), groups.max(x)
         middle.append(0.5 * (lo + hi))
         half_width.append(0.5 * (hi - lo))
@@ -659,13 +677,14 @@ def _detect(
     # axis lies at range d (cos beta - sqrt(sin^2 alpha - sin^2 beta)); the median of the
     # points' d, not the nearest point (whose noise is all on one side), over the inner
     # points (sin beta <= INNER sin alpha), where an error in alpha matters least
-    cos_b = np.clip(np.einsum("pi,pi->p", unit, m[lab]), -1.0, 1.0)
-    sin2_b = np.minimum(1.0 - cos_b**2, sin_a[lab] ** 2)
-    shape = cos_b - np.sqrt(sin_a[lab] ** 2 - sin2_b)
-    inner = sin2_b <= (_INNER * sin_a[lab]) ** 2
+    cos_b = np.clip(np.einsum("pi,pi->p", unit, groups.spread(m)), -1.0, 1.0)
+    sin_a_p = groups.spread(sin_a)
+    sin2_b = np.minimum(1.0 - cos_b**2, sin_a_p**2)
+    shape = cos_b - np.sqrt(sin_a_p**2 - sin2_b)
+    inner = sin2_b <= (_INNER * sin_a_p) ** 2
     dist = groups.median(np.linalg.norm(p, axis=1) / np.maximum(shape, 1e-3), inner)
     centers_cam = m * dist[:, None]
-    farthest = np.sqrt(groups.max(np.sum((p - centers_cam[lab]) ** 2, axis=1)))
+    farthest = np.sqrt(groups.max(np.sum((p - groups.spread(centers_cam)) ** 2, axis=1)))
     radii = np.maximum(dist * sin_a, farthest)
     border = np.zeros(z.shape, dtype=bool)
     border[0, :] |= r0 == 0
@@ -673,14 +692,14 @@ def _detect(
     border[:, 0] |= c0 == 0
     border[:, -1] |= c1 == w
     flags = _truncation(z, crop_labels, unknown, border, cfg)
-    cut, beside_unknown, outline = (x[keep] for x in flags)
+    cut, beside_unknown, outline = (x[kr, kc] for x in flags)
     # unknown pixels cut a cluster when they line a large part of its outline (a view
     # into a hole, a blank band); the odd dropout pixel or a shadow's sliver does not
     holes = groups.sum(beside_unknown.astype(np.float64))
     truncated = (groups.max(cut.astype(np.int8)) > 0) | (
         holes > cfg.unknown_outline_share * groups.sum(outline.astype(np.float64))
     )
-    at_border = groups.max(border[keep].astype(np.int8)) > 0
+    at_border = groups.max(border[kr, kc].astype(np.int8)) > 0
     return Detections(
         time=time,
         centers=centers_cam @ pose[:3, :3].T + pose[:3, 3],
@@ -1237,6 +1256,50 @@ def spheres_in_view(
     return out
 
 
+def spheres_measured(
+    depth: ArrayLike,
+    camera: PinholeCamera,
+    T_world_cam: ArrayLike,
+    centers: ArrayLike,
+    radii: ArrayLike,
+    max_range: float = np.inf,
+) -> BoolArray:
+    """Which spheres the depth image measures : (K,) bool: in the view frustum within
+    ``max_range`` z-depth (:func:`spheres_in_view`) *and* holding the measured surface point
+    of at least one pixel within ``max_range`` (:func:`tracked_pixels` of that sphere alone).
+
+    The scorer's *in view* (:class:`TrackEvaluator`): a mover hidden behind furniture, a
+    pillar or a wall is inside the frustum but not seen, and no tracker can be asked to
+    confirm it then (issue 20: in ``furnished_front_left_v050`` through ``d435``, 45 of the
+    79 frames the frustum test counted had not one pixel on the mover). For the true
+    covering spheres of the simulator, a measured point inside one lies on that obstacle
+    (nothing else can be inside a solid obstacle's covering sphere, up to the empty space
+    of a non-spherical shape and the sensor's noise at the sphere's rim).
+
+    Parameters
+    ----------
+    depth : (H, W) float
+        Z-depth, m (``NaN``, ``+inf``: nothing measured).
+    camera : PinholeCamera
+    T_world_cam : (4, 4) float
+    centers : (K, 3) float
+        World sphere centres, m.
+    radii : (K,) float
+        m.
+    max_range : float
+        m.
+    """
+    c = np.asarray(centers, dtype=np.float64).reshape(-1, 3)
+    r = np.broadcast_to(np.asarray(radii, dtype=np.float64), (len(c),))
+    out = spheres_in_view(c, r, camera, T_world_cam, max_range)
+    for i in np.flatnonzero(out):  # a handful of obstacles
+        pixels = tracked_pixels(
+            depth, camera, T_world_cam, c[i : i + 1], r[i : i + 1], max_depth=max_range
+        )
+        out[i] = bool(pixels.any())
+    return out
+
+
 def tracked_pixels(
     depth: ArrayLike,
     camera: PinholeCamera,
@@ -1275,12 +1338,22 @@ def tracked_pixels(
     r = np.broadcast_to(np.asarray(radii, dtype=np.float64), (len(c),))
     cam = (c - pose[:3, 3]) @ pose[:3, :3]
     mask = np.zeros(camera.shape, dtype=bool)
-    flat = mask.reshape(-1)
+    # the rays are separable (x by column, y by row, z = 1): two 1-D lookups, no gather of
+    # (P, 3) rays
     rays = camera.pixel_rays
-    width = camera.width
-    # only the bounding box of the pixels within max_depth can hold any (one pass)
+    xs, ys = rays[0, :, 0], rays[:, 0, 1]
+    windows = []  # each track's screen rectangle (v0, v1, u0, u1)
+    for i in range(len(c)):
+        if cam[i, 2] - r[i] > max_depth:
+            continue
+        bounds = sphere_pixel_bounds(cam[i], r[i], camera)
+        if bounds is not None:
+            windows.append((i, *bounds))
+    # only the bounding box of the pixels within max_depth can hold any: one pass over the
+    # image, worth it only when the windows add up to more than half of it
     box = (0, camera.height, 0, camera.width)
-    if len(c) and np.isfinite(max_depth):
+    area = sum((w[2] - w[1]) * (w[4] - w[3]) for w in windows)
+    if windows and np.isfinite(max_depth) and 2 * area > z.size:
         with np.errstate(invalid="ignore"):
             reach = z <= max_depth
         rows = np.flatnonzero(reach.any(axis=1))
@@ -1288,26 +1361,24 @@ def tracked_pixels(
             return mask
         cols = np.flatnonzero(reach.any(axis=0))
         box = (int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1)
-    for i in range(len(c)):  # one window per track
-        if cam[i, 2] - r[i] > max_depth:
-            continue
-        bounds = sphere_pixel_bounds(cam[i], r[i], camera)
-        if bounds is None:
-            continue
-        v0, v1 = max(bounds[0], box[0]), min(bounds[1], box[1])
-        u0, u1 = max(bounds[2], box[2]), min(bounds[3], box[3])
+    for i, b0, b1, b2, b3 in windows:  # one window per track
+        v0, v1 = max(b0, box[0]), min(b1, box[1])
+        u0, u1 = max(b2, box[2]), min(b3, box[3])
         if v0 >= v1 or u0 >= u1:
             continue
         zw = z[v0:v1, u0:u1]
-        with np.errstate(invalid="ignore"):
-            near = (zw <= max_depth) & (np.abs(zw - cam[i, 2]) <= r[i])  # NaN, inf: False
+        x, y, zc = cam[i]
+        with np.errstate(invalid="ignore"):  # within the sphere's depth span: NaN, inf out
+            near = (zw <= min(max_depth, zc + r[i])) & (zw >= zc - r[i])
         dv, du = np.nonzero(near)
         if dv.size == 0:
             continue
-        v, u = dv + v0, du + u0
-        points = rays[v, u] * z[v, u][:, None].astype(np.float64)
-        inside = np.einsum("pi,pi->p", points - cam[i], points - cam[i]) <= r[i] ** 2
-        flat[v[inside] * width + u[inside]] = True
+        zz = zw[dv, du].astype(np.float64)
+        dx = xs[du + u0] * zz - x
+        dy = ys[dv + v0] * zz - y
+        dz = zz - zc
+        inside = dx * dx + dy * dy + dz * dz <= r[i] ** 2
+        mask[dv[inside] + v0, du[inside] + u0] = True
     return mask
 
 
@@ -1338,7 +1409,9 @@ class TrackingMetrics:
     missed : int
         (frame, moving obstacle in view) pairs without a matched track.
     in_view : int
-        (frame, moving obstacle in view) pairs.
+        (frame, moving obstacle in view) pairs: in view is *measured in the frame*
+        (:func:`spheres_measured`: inside the frustum and not hidden behind something
+        nearer), as the callers pass ``visible``.
     tracked_in_view_share : float or None
         Share of ``in_view`` with a matched track (``None``: no mover was in view).
     velocity_error_median, velocity_error_p95, velocity_error_max : float or None
@@ -1410,8 +1483,9 @@ class TrackEvaluator:
         radii : (K,) float
             True covering radii, m.
         visible : (K,) bool, optional
-            Which obstacles a tracker could see now (:func:`spheres_in_view`); unmatched
-            visible obstacles count as missed. Default: none counted.
+            Which obstacles a tracker could see now: measured in the frame, not only inside
+            its frustum (:func:`spheres_measured`); unmatched visible obstacles count as
+            missed. Default: none counted.
         moving : (K,) bool, optional
             Which obstacles move (the others are static structure: not objects). Default:
             all.
