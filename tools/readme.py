@@ -477,7 +477,7 @@ def _montecarlo_prediction(work: Path, workers: int = 1) -> str:
 #: outcome was read. A run left in ``--work`` is continued (``--resume``: only
 #: ``--episodes`` may differ), so more episodes can be added to it.
 CLUTTER_MONTECARLO_ARGS = (
-    "--episodes 12 --planners vcone,vcone-modified --perception depth "
+    "--episodes 40 --planners vcone,vcone-modified --perception depth "
     "--sweep prediction=tracked --crowd 0,3 --crossers 1,2 --speed 0.5,1 "
     "--clutter corridor,pillars,furnished --sensor d435 --seed 3 --workers 2"
 )
@@ -512,6 +512,40 @@ def _montecarlo_clutter(work: Path, workers: int = 1) -> str:
         + f"\n`vcnav montecarlo {CLUTTER_MONTECARLO_ARGS}` took {seconds / 60:.1f} min wall "
         f"time here{earlier} (load average {load0:.1f} at the start, on 2 cores shared with "
         f"other jobs). {machine_line()}\n"
+    )
+
+
+#: The tracking scores in clutter (issue 20, item 4): the cluttered family through these
+#: sensors, both vision-cone planners, ``prediction: tracked``.
+TRACKING_CLUTTER_SENSORS = ("d435", "d435+dropout:0.02")
+
+
+def _tracking_clutter(work: Path, workers: int = 1) -> str:
+    import time
+
+    from vcnav_perception._shared.resources import resolve_all
+    from vcnav_perception.bench.tracking import CLUTTER_PLANNERS, clutter_rows, markdown_table
+
+    paths = resolve_all("scenario", "clutter/*")
+    load0 = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    _, summary = clutter_rows(
+        paths, CLUTTER_PLANNERS, TRACKING_CLUTTER_SENSORS, workers=workers,
+        log_path=work / "tracking-clutter.jsonl", resume=True,
+    )  # fmt: skip
+    seconds = time.perf_counter() - t0
+    flights = len(paths) * len(CLUTTER_PLANNERS) * len(TRACKING_CLUTTER_SENSORS)
+    return (
+        markdown_table(summary)
+        + f"\nOne row per planner and sensor over the {len(paths)} scenarios of "
+        "`data/scenarios/clutter/` (`prediction: tracked` on `depth`, each flight until its "
+        "first collision). Errors are over the frames a *moving* obstacle was matched, in "
+        "metres and m/s; `tracked in view` is the share of the frames with a mover in view "
+        "that had a confirmed track on it; `false ids` counts tracks reported moving on no "
+        "mover (static structure included). `python -m vcnav_perception.bench.tracking "
+        f"clutter` prints the same with one row per flight. {flights} flights took "
+        f"{seconds / 60:.1f} min wall time here (load average {load0:.1f} at the start; "
+        f"flights found in the work folder are not flown again). {machine_line()}\n"
     )
 
 
@@ -1006,6 +1040,12 @@ BLOCKS: dict[str, Block] = {
             "montecarlo-clutter",
             f"vcnav montecarlo {CLUTTER_MONTECARLO_ARGS}",
             _montecarlo_clutter,
+            home=f"{_GUIDES}/crossing.md",
+        ),
+        Block(
+            "tracking-clutter",
+            "python -m vcnav_perception.bench.tracking clutter",
+            _tracking_clutter,
             home=f"{_GUIDES}/crossing.md",
         ),
         Block(

@@ -7,7 +7,7 @@ smaller cases). What ``prediction: tracked`` costs per step is ``vcnav bench ste
     python -m vcnav_perception.bench.tracking segmentation [SCENARIO ...]
     python -m vcnav_perception.bench.tracking run [SCENARIO ...] [--planner vcone]
     python -m vcnav_perception.bench.tracking clutter [SCENARIO ...] [--planner P,...]
-        [--sensor S,...] [--workers N] [--log FILE.jsonl] [--from-log FILE.jsonl]
+        [--sensor S,...] [--workers N] [--log FILE.jsonl [--resume]] [--from-log FILE.jsonl]
 
 (no scenario: the crossing family, ``data/scenarios/crossing/``).
 
@@ -316,9 +316,11 @@ def _clutter_flight(task: tuple[str | Path, str, str, str]) -> dict[str, Any]:
         log.setLevel(level)
     ev = sim.track_evaluator
     return {
+        "file": str(path),
         "scenario": sc.name,
         "planner": planner,
         "sensor": sensor,
+        "prediction": prediction,
         "outcome": summary["outcome"],
         "safe": bool(summary["reached"] and not summary["collided"]),
         "time_to_goal_s": summary["time_to_goal_s"],
@@ -341,27 +343,43 @@ def clutter_rows(
     *,
     prediction: str = "tracked",
     workers: int = 1,
-    log_path: str | None = None,
+    log_path: str | Path | None = None,
+    resume: bool = False,
     flights: Sequence[dict[str, Any]] | None = None,
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Fly every scenario with every planner through every sensor (module docstring,
     ``clutter``; each flight until its first collision): per-flight rows and one summary
-    row per (planner, sensor). ``log_path``: each finished flight is appended there as a
-    JSON line; ``flights``: such lines read back instead of flying."""
+    row per (planner, sensor), in task order (planner, scenario, sensor).
+
+    ``log_path``: each finished flight is appended there as a JSON line, as it finishes;
+    with ``resume`` the flights already in it (same file, planner, sensor and prediction)
+    are read back and not flown again. ``flights``: such lines, tabulated without flying.
+    """
     import json
 
     if flights is None:
-        tasks = [(p, pl, se, prediction) for pl in planners for p in paths for se in sensors]
-        done: list[dict[str, Any]] = []
-        for i, result, error in run_tasks(_clutter_flight, tasks, workers=workers):
+        tasks = [(str(p), pl, se, prediction) for pl in planners for p in paths for se in sensors]
+        finished: dict[tuple[str, str, str, str], dict[str, Any]] = {}
+        if resume and log_path is not None and Path(log_path).exists():
+            for line in Path(log_path).read_text(encoding="utf-8").splitlines():
+                if line.strip():
+                    f = json.loads(line)
+                    key = (f.get("file"), f["planner"], f["sensor"], f.get("prediction"))
+                    finished[key] = f
+        todo = [t for t in tasks if t not in finished]
+        if finished:
+            print(f"resuming: {len(tasks) - len(todo)} of {len(tasks)} flights already in "
+                  f"{log_path}", file=sys.stderr, flush=True)  # fmt: skip
+        for i, result, error in run_tasks(_clutter_flight, todo, workers=workers):
             if error is not None:
-                raise RuntimeError(f"{tasks[i]}: {error}")
-            done.append(result)
+                raise RuntimeError(f"{todo[i]}: {error}")
+            finished[todo[i]] = result
             if log_path is not None:
                 with open(log_path, "a", encoding="utf-8") as out:
                     out.write(json.dumps(result) + "\n")
-            print(f"{tasks[i][0]} {tasks[i][1]} {tasks[i][2]}: {result['outcome']}",
+            print(f"{todo[i][0]} {todo[i][1]} {todo[i][2]}: {result['outcome']}",
                   file=sys.stderr, flush=True)  # fmt: skip
+        done = [finished[t] for t in tasks]
     else:
         done = list(flights)
         planners = list(dict.fromkeys(f["planner"] for f in done))
@@ -415,7 +433,8 @@ def clutter_rows(
     return rows, summary
 
 
-def _table(rows: list[dict[str, Any]]) -> str:
+def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
+    """Rows of one mapping each as a Markdown table (floats to 3 decimals, ``None`` as ``-``)."""
     if not rows:
         return ""
     keys = list(rows[0])
@@ -440,6 +459,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=1, help="clutter: processes")
     parser.add_argument("--log", default=None, help="clutter: append each flight to this JSONL")
     parser.add_argument("--from-log", default=None, help="clutter: tabulate a --log file")
+    parser.add_argument(
+        "--resume", action="store_true", help="clutter: fly only what --log does not hold yet"
+    )
     args = parser.parse_args(argv)
     if args.what == "clutter":
         import json
@@ -452,23 +474,23 @@ def main(argv: Sequence[str] | None = None) -> int:
                 flights = [json.loads(line) for line in f if line.strip()]
         rows, summary = clutter_rows(
             paths, planners, args.sensor.split(","), prediction=args.prediction,
-            workers=args.workers, log_path=args.log, flights=flights,
+            workers=args.workers, log_path=args.log, resume=args.resume, flights=flights,
         )  # fmt: skip
-        print(_table(rows), end="")
+        print(markdown_table(rows), end="")
         print()
-        print(_table(summary), end="")
+        print(markdown_table(summary), end="")
         return 0
     args.planner = args.planner or "vcone"
     paths = args.scenarios or resolve_all("scenario", "crossing/*")
     scenarios = [load_scenario(p) for p in paths]
     if args.what == "segmentation":
-        print(_table(measure_segmentation(scenarios, args.planner)), end="")
+        print(markdown_table(measure_segmentation(scenarios, args.planner)), end="")
         return 0
     rows = []
     for scenario in scenarios:
         rows.extend(measure_tracking([scenario], args.planner))
         print(f"{scenario.name}: done", file=sys.stderr, flush=True)
-    print(_table(rows), end="")
+    print(markdown_table(rows), end="")
     return 0
 
 
