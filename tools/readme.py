@@ -301,7 +301,8 @@ def crossing_table(jobs: Sequence[tuple[str, list[dict[str, Any]]]]) -> str:
     the crossing family and on the built-in scenarios: reached without collision out of N,
     the minimum clearance (worst and median over the runs), the median time to goal, and the
     time to goal against ``prediction: none`` of the same planner (median and largest
-    change over the scenarios where both reached the goal, their count in brackets). Then
+    change over the scenarios where both reached the goal, their count in brackets) and, for
+    a prediction other than ``oracle``, against ``prediction: oracle`` likewise. Then
     each built-in scenario's outcome and minimum clearance per planner and prediction;
     built-in scenarios that break an assumption of the paper
     (:meth:`Scenario.assumption_violations`) are marked."""
@@ -323,6 +324,7 @@ def crossing_table(jobs: Sequence[tuple[str, list[dict[str, Any]]]]) -> str:
         "planner", "perception", "prediction",
         "crossing: reached w/o collision", "crossing: min clearance worst / median [m]",
         "crossing: time to goal median [s]", "crossing: time vs none median / max (n)",
+        "crossing: time vs oracle median / max (n)",
         "built-in: reached w/o collision", "built-in: min clearance worst / median [m]",
         "built-in: time vs none median / max (n)",
     ]  # fmt: skip
@@ -330,12 +332,15 @@ def crossing_table(jobs: Sequence[tuple[str, list[dict[str, Any]]]]) -> str:
     for (planner, perception, prediction), runs in groups.items():
         family = [r for r in runs if r["scenario"].startswith(CROSSING_PREFIX)]
         others = [r for r in runs if not r["scenario"].startswith(CROSSING_PREFIX)]
-        base = {}
+        base, oracle = {}, {}
         if prediction != "none":
             base = {r["scenario"]: r for r in groups.get((planner, perception, "none"), [])}
+        if prediction not in ("none", "oracle"):
+            oracle = {r["scenario"]: r for r in groups.get((planner, perception, "oracle"), [])}
         row = [
             planner, perception, prediction,
             _share(family), _clearances(family), _times(family), _versus(family, base),
+            _versus(family, oracle),
             _share(others), _clearances(others), _versus(others, base),
         ]  # fmt: skip
         lines.append("| " + " | ".join(row) + " |")

@@ -147,11 +147,21 @@ def test_crossing_table_counts_outcomes_and_times_against_no_prediction():
         run("crossing-b", "vcone", "tracked", "reached", 0.6, 21.0),
         run("fig08-single", "vcone", "tracked", "reached", 0.25, 31.0),
     ]
-    table = crossing_table([("none", none), ("tracked", tracked)])
+    oracle = [
+        run("crossing-a", "vcone", "oracle", "reached", 0.2, 30.0),
+        run("crossing-b", "vcone", "oracle", "collided", -0.1, None),
+        run("fig08-single", "vcone", "oracle", "reached", 0.2, 31.0),
+    ]
+    table = crossing_table([("none", none), ("tracked", tracked), ("oracle", oracle)])
     rows = {line.split(" | ")[2]: line for line in table.splitlines() if "| vcone |" in line}
-    assert "| 1/2 | −0.100 / 0.200 | 25.0 | - | 1/1 |" in rows["none"]
-    # time against none: crossing-a +10 % and crossing-b +5 %, both reached in both runs
-    assert "| 2/2 | 0.300 / 0.450 | 27.0 | +7.5 % / +10.0 % (2) | 1/1 |" in rows["tracked"]
+    assert "| 1/2 | −0.100 / 0.200 | 25.0 | - | - | 1/1 |" in rows["none"]
+    # time against none: crossing-a +10 % and crossing-b +5 %, both reached in both runs;
+    # against oracle: crossing-a +10 % (crossing-b's oracle run did not reach the goal)
+    assert (
+        "| 2/2 | 0.300 / 0.450 | 27.0 | +7.5 % / +10.0 % (2) | +10.0 % / +10.0 % (1) | 1/1 |"
+        in rows["tracked"]
+    )
+    assert "| 1/2 | −0.100 / 0.150 | 30.0 | +0.0 % / +0.0 % (1) | - | 1/1 |" in rows["oracle"]
     assert "| fig08-single | R 0.200 | R 0.250 |" in table
     assert "Reached without collision by no planner: none." in table
 
