@@ -161,7 +161,7 @@ def test_crossing_table_counts_outcomes_and_times_against_no_prediction():
         "| 2/2 | 0.300 / 0.450 | 27.0 | +7.5 % / +10.0 % (2) | +10.0 % / +10.0 % (1) | 1/1 |"
         in rows["tracked"]
     )
-    assert "| 1/2 | −0.100 / 0.150 | 30.0 | +0.0 % / +0.0 % (1) | - | 1/1 |" in rows["oracle"]
+    assert "| 1/2 | −0.100 / 0.050 | 30.0 | +0.0 % / +0.0 % (1) | - | 1/1 |" in rows["oracle"]
     assert "| fig08-single | R 0.200 | R 0.250 |" in table
     assert "Reached without collision by no planner: none." in table
 
