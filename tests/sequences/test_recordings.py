@@ -430,3 +430,30 @@ def test_tum_single_frames_as_a_new_user_runs_them(tmp_path, capsys):
     summary = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert summary["frames"] == 3 and summary["modes"]["invalid"] == 0
     assert 0.5 < summary["scene_depth"]["median_m"] < 5.0
+
+
+@pytest.mark.parametrize(
+    ("write", "dataset", "formats"),
+    [
+        ("write_7scenes", "7-Scenes", "one 'tx ty tz qx qy qz qw' line per frame"),
+        ("write_redwood", "Redwood", "a .log or one 'tx ty tz qx qy qz qw' line per frame"),
+    ],
+)
+def test_untimed_datasets_refuse_a_timed_pose_file_naming_it(
+    tmp_path: Path, write: str, dataset: str, formats: str
+) -> None:
+    import sequence_files
+
+    folder = getattr(sequence_files, write)(tmp_path / "seq")
+    timed = tmp_path / "groundtruth.txt"
+    timed.write_text("0.0 0 0 0 0 0 0 1\n0.1 0 0 0 0 0 0 1\n")
+    with pytest.raises(InputError) as err:
+        open_sequence(folder, poses=timed)
+    message = str(err.value)
+    assert message.startswith(str(timed)) and f"{dataset} frames have no timestamps" in message
+    assert message.endswith(f"the pose file must be {formats}")
+    # one line per frame is read by position
+    listed = tmp_path / "pose.txt"
+    listed.write_text("0 0 0 0 0 0 1\n1 0 0 0 0 0 1\n")
+    source = open_sequence(folder, poses=listed)
+    assert source.repairs.checked == 2

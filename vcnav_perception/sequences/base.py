@@ -69,6 +69,7 @@ __all__ = [
     "load_intrinsics",
     "natural_key",
     "read_pose_file",
+    "read_untimed_pose_file",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -602,6 +603,27 @@ def read_pose_file(path: str | Path) -> PoseTrack | PoseList:
     if back.size:
         raise InputError("timestamp goes backwards", file=p, field=f"line {rows[back[0] + 1][0]}")
     return PoseTrack(data[:, 0], data[:, 1:4], data[:, 4:8], p.name, repairs)
+
+
+def read_untimed_pose_file(path: str | Path, dataset: str, *, also: str = "") -> PoseList:
+    """Read a ``--poses`` file for frames without timestamps (``dataset`` names them in the
+    error): one ``tx ty tz qx qy qz qw`` line per frame, as :func:`read_pose_file` reads.
+    ``also``: the other pose formats the dataset takes, named in the error (``"a .log"``).
+
+    Raises
+    ------
+    InputError
+        What :func:`read_pose_file` raises, and a timed file (``t tx ...`` lines), naming
+        the file.
+    """
+    listed = read_pose_file(path)
+    if isinstance(listed, PoseTrack):
+        raise InputError(
+            f"{dataset} frames have no timestamps: the pose file must be "
+            f"{also + ' or ' if also else ''}one 'tx ty tz qx qy qz qw' line per frame",
+            file=path,
+        )
+    return listed
 
 
 def read_matrix_file(

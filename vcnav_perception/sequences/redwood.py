@@ -34,7 +34,6 @@ from .base import (
     Cameras,
     Decoding,
     FrameEntry,
-    PoseTrack,
     ReadOptions,
     decoding_for,
     depth_folder_files,
@@ -44,7 +43,7 @@ from .base import (
     missing_intrinsics,
     nominal_camera,
     read_camera_yaml,
-    read_pose_file,
+    read_untimed_pose_file,
 )
 
 __all__ = ["RedwoodSequence", "choose_log", "open_redwood", "read_log"]
@@ -193,13 +192,7 @@ def open_redwood(path: Path, options: ReadOptions) -> RedwoodSequence:
     if options.poses is not None and Path(options.poses).suffix.lower() == ".log":
         poses, source = read_log(Path(options.poses), repairs), Path(options.poses).name
     elif options.poses is not None:
-        listed = read_pose_file(options.poses)
-        if isinstance(listed, PoseTrack):
-            raise InputError(
-                "Redwood frames have no timestamps: the pose file must be a .log or one "
-                "'tx ty tz qx qy qz qw' line per frame",
-                file=options.poses,
-            )
+        listed = read_untimed_pose_file(options.poses, "Redwood", also="a .log")
         poses, source = dict(enumerate(listed.poses)), listed.source
         repairs = listed.repairs
     else:

@@ -34,7 +34,6 @@ from .base import (
     Cameras,
     Decoding,
     FrameEntry,
-    PoseTrack,
     ReadOptions,
     decoding_for,
     file_details,
@@ -45,7 +44,7 @@ from .base import (
     nominal_camera,
     read_camera_yaml,
     read_matrix_file,
-    read_pose_file,
+    read_untimed_pose_file,
 )
 
 __all__ = ["SevenScenesSequence", "depth_files", "open_sevenscenes"]
@@ -142,13 +141,7 @@ def open_sevenscenes(path: Path, options: ReadOptions) -> SevenScenesSequence:
         options, meta, default_scale=MILLIMETRES, integer_only=True, invalid_raw=HOLE_RAW
     )
     if options.poses is not None:
-        listed = read_pose_file(options.poses)
-        if isinstance(listed, PoseTrack):
-            raise InputError(
-                "7-Scenes frames have no timestamps: the pose file must be one "
-                "'tx ty tz qx qy qz qw' line per frame",
-                file=options.poses,
-            )
+        listed = read_untimed_pose_file(options.poses, "7-Scenes")
         poses = [listed.at_index(i) for i in range(len(files))]
         source: str | None = listed.source
         repairs = listed.repairs
