@@ -8,6 +8,7 @@ import pytest
 
 from vcnav_perception.planners.base import Observation
 from vcnav_perception.planners.vcone import VConePlanner
+from vcnav_perception.prediction.moving_spheres import MovingSpheres, Prediction
 from vcnav_perception.vision.cones import VisionCones, cone_frame
 from vcnav_perception.vision.scan import ConeScan
 from vcnav_perception.world.kinematics import VehicleLimits, VehicleState
@@ -60,3 +61,30 @@ def test_switching_rules_differ_on_an_obstacle_only_the_outer_cones_see():
     modified = VConePlanner(CONES, LIMITS, V_AVOID, switching="modified")
     assert _command(original, _scan(free)).mode == "avoidance"
     assert _command(modified, _scan(free)).mode == "destination"
+
+
+@pytest.mark.parametrize("switching", ["original", "modified"])
+def test_fallback_with_a_prediction_turns_away_from_a_predicted_extent(switching):
+    """Issue 20: every boundary blocked and every measured range the same except one boundary
+    that looks farthest, toward which a tracked obstacle is crossing. Without a prediction the
+    fallback turns to that boundary; with it, to a boundary the extent does not reach first
+    (its first contact along the flown segment is the latest of all candidates)."""
+    planner = VConePlanner(CONES, LIMITS, V_AVOID, switching=switching)
+    blocked = np.zeros(CONES.shape, dtype=bool)
+    ranges = np.full(CONES.shape, 4.0)
+    outer = CONES.count - 1
+    frame = cone_frame(STATE.heading)
+    k = 3
+    ranges[outer, k] = np.inf
+    scan = ConeScan.from_measurements(~blocked, ranges, np.ones(CONES.shape, bool), frame)
+    toward = STATE.position + 3.0 * CONES.directions(frame)[outer, k]
+    spheres = MovingSpheres.create(toward, [0.0, 0.0, 0.0], 0.5)
+    prediction = Prediction("tracked", 0.0, spheres, 0.25)
+    paper = planner.command(Observation(0.0, STATE, GOAL, scan))
+    predictive = planner.command(Observation(0.0, STATE, GOAL, scan, prediction=prediction))
+    assert paper.mode == predictive.mode == "fallback"
+    np.testing.assert_allclose(paper.target, CONES.directions(frame)[outer, k])
+    length = CONES.lengths[outer]
+    into = prediction.first_contact(STATE.position, paper.target, length, V_AVOID)
+    away = prediction.first_contact(STATE.position, predictive.target, length, V_AVOID)
+    assert into < length and away > into

@@ -13,6 +13,7 @@ from vcnav_perception.perception.spheres import SpherePerception
 from vcnav_perception.prediction.moving_spheres import (
     MovingSpheres,
     blocked_boundaries,
+    first_contact,
     merge_blocked,
     oracle_spheres,
     segments_blocked,
@@ -260,3 +261,56 @@ def test_a_tracked_extent_reaching_the_vehicle_is_cut_short_of_it():
     assert blocked[side > 0.2].all() and not blocked[side < -0.2].any()
     far = MovingSpheres.create([[6.0, 0.0, 0.0]], [0.0, 0.0, 0.0], [1.0])
     assert clear_of_vehicle(far, p, RHO) is far
+
+
+def _gap(d, spheres, s, tau):
+    """(B, S) distance of points ``s`` (B, S) along directions ``d`` (B, 3) at look-ahead
+    ``tau`` to the nearest holding piece, less its reach (radius + ``RHO``)."""
+    points = d[:, None, :] * s[..., None]
+    centres = spheres.centers + spheres.velocities * tau[..., None, None]
+    reach = spheres.radii + spheres.growth * tau[..., None] + RHO
+    t = tau[..., None]  # a window's ends, to rounding (s = V tau0 read back as tau)
+    holds = (spheres.tau_start - 1e-12 <= t) & (t <= spheres.tau_end + 1e-12)
+    g = np.linalg.norm(points[:, :, None, :] - centres, axis=-1) - reach
+    return np.where(holds, g, np.inf).min(axis=-1)
+
+
+@pytest.mark.parametrize("windows", [False, True])
+def test_first_contact_is_the_first_blocked_sample(windows):
+    """``first_contact`` (the predictive fallback's score) is exact: it is ``<= l`` exactly
+    where :func:`segments_blocked` blocks, the segment is within reach of a piece there, and
+    no sample before it is (dense sampling, the same random sets as above)."""
+    rng = np.random.default_rng(12)
+    n_samples = 4001
+    tested = 0
+    for _ in range(60):
+        k = int(rng.integers(1, 5))
+        tau0 = rng.choice([0.0, 0.5, 1.5], k) if windows else np.zeros(k)
+        tau1 = tau0 + rng.choice([1.0, 2.0, np.inf], k) if windows else np.full(k, np.inf)
+        spheres = MovingSpheres.create(
+            rng.uniform(-4, 4, (k, 3)),
+            rng.uniform(-0.6, 0.6, (k, 3)),
+            rng.uniform(0.1, 1.2, k),
+            growth=rng.uniform(0.0, 0.3, k),
+            tau_start=tau0,
+            tau_end=tau1,
+        )
+        d = _unit(rng.normal(size=(40, 3)))
+        length = rng.uniform(1.0, 4.0, 40)
+        speed = rng.uniform(0.4, 1.2)
+        first = first_contact(np.zeros(3), d, length, speed, spheres, RHO)
+        blocked = segments_blocked(np.zeros(3), d, length, speed, spheres, RHO)
+        assert np.array_equal(first <= length, blocked)
+        assert np.all(np.isinf(first[~blocked]))
+
+        at = np.where(blocked, first, 0.0)[:, None]
+        assert np.all(_gap(d, spheres, at, at / speed)[blocked] <= 1e-9)
+        s = np.linspace(0.0, 1.0, n_samples)[None, :] * np.where(blocked, first, length)[:, None]
+        before = _gap(
+            d, spheres, s[:, :-1], s[:, :-1] / speed
+        )  # every sample short of the first contact
+        later = blocked & (first > 0.0)  # first == 0: the segment starts inside a piece
+        assert np.all(before[later] > -1e-9)
+        assert np.all(before[~blocked] > 0.0)
+        tested += int(np.count_nonzero(later))
+    assert tested > 100  # segments that meet a piece after their start

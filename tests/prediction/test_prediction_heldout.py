@@ -1,5 +1,5 @@
 """Regressions of the held-out Monte Carlo with tracked prediction (README block
-``montecarlo-prediction``, issue 20): the two episodes that collided after the tracker's
+``montecarlo-prediction``, issue 20): the episodes that collided after the tracker's
 redesign, flown as ``vcnav montecarlo --seed 1 --crowd 0,3 --crossers 1,2 --speed 0.5,1``
 flies them (``vcnav generate --seed 1 --first I`` writes the same files)."""
 
@@ -24,18 +24,11 @@ CONFIG = GeneratorConfig(crowd=(0, 3), crossers=(1, 2), speed=(0.5, 1.0))
     [
         (10, "vcone"),  # remembered extents held the UAV: every cone blocked, fallback
         (70, "vcone-modified"),  # a ring dropped as seen through its hole
-        pytest.param(
-            67,
-            "vcone",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason=(
-                    "known (issue 20): two tracks on one ring crosser, kept since the see-through "
-                    "test reads the disc, block every boundary; the fallback ignores the "
-                    "prediction and flies through the ring's hole into it"
-                ),
-            ),
-        ),
+        # two tracks on a ring crosser block every boundary: both planners flew the fallback
+        # through the ring's hole (the farthest range) into it until the fallback read the
+        # prediction (vision/selection.py)
+        (67, "vcone"),
+        (67, "vcone-modified"),
     ],
 )
 def test_held_out_episode_is_flown_without_collision(index, planner):

@@ -393,3 +393,65 @@ def test_scan_in_parent_rotates_only_the_frame():
     assert_allclose(moved.frame.right, r @ FRAME.right, atol=ATOL)
     assert_array_equal(moved.free, scan.free)
     assert moved.unknown == scan.unknown
+
+
+# --------------------------------------------------------------------------- predictive fallback
+def _moving_into(cones, k, *, at=2.0, speed=0.8):
+    """A ``first_contact`` of one extent that reaches boundary ``k`` of the outermost cone
+    ``at`` m out, and nothing else (a stand-in for :meth:`Prediction.first_contact`)."""
+    target = cones.directions(FRAME)[cones.count - 1, k]
+
+    def contact(directions, lengths):
+        hit = np.isclose(directions @ target, 1.0)
+        return np.where(hit, at, np.inf)
+
+    return contact
+
+
+def test_predictive_fallback_avoids_the_farthest_surface_a_prediction_blocks():
+    """Issue 20 (held-out episode 67): every boundary blocked, the farthest measured surface
+    is where a predicted extent is going (a ring's hole looks far). The paper's fallback turns
+    into it; with the prediction the fallback takes the farthest way out that stays clear."""
+    cones = VisionCones(half_angles_deg=(5, 10, 15), boundaries=12)
+    ranges = np.full(cones.shape, 3.0)
+    ranges[2, 7] = np.inf  # the hole
+    ranges[2, 4] = 5.0
+    scan = _scan(np.zeros(cones.shape), ranges)
+    assert select_direction(scan, cones).run_start == 7  # the paper's rule: into the hole
+    choice = select_direction(scan, cones, first_contact=_moving_into(cones, 7), clearance=0.25)
+    assert choice.fallback
+    assert (choice.cone, choice.run_start, choice.run_length) == (2, 4, 0)
+    assert_allclose(choice.direction, cones.directions(FRAME)[2, 4], atol=ATOL)
+
+
+def test_predictive_fallback_holds_the_heading_when_it_gets_farthest():
+    """Every boundary of the outer cone reached by predictions 1 m out, the heading not
+    (its nearest measured surface, from the innermost cone, 5 m): hold it."""
+    cones = VisionCones(half_angles_deg=(5, 10), boundaries=8)
+    ranges = np.full(cones.shape, 5.0)
+    ranges[1, 3] = np.inf
+    scan = _scan(np.zeros(cones.shape), ranges)
+    assert select_direction(scan, cones).run_start == 3  # the paper's rule turns
+    axis = FRAME.axis
+
+    def contact(directions, lengths):
+        return np.where(np.isclose(directions @ axis, 1.0), np.inf, 1.0)
+
+    choice = select_direction(scan, cones, first_contact=contact, clearance=0.25)
+    assert choice.fallback and np.isnan(choice.azimuth)
+    assert_allclose(choice.direction, axis, atol=ATOL)
+
+
+def test_predictive_fallback_without_predicted_contact_reads_the_measured_ranges():
+    """A prediction that reaches no candidate leaves the measured ranges to decide (less
+    ``rho``, the same order as the paper's rule)."""
+    cones = VisionCones(half_angles_deg=(5, 10, 15), boundaries=12)
+    ranges = np.full(cones.shape, 1.0)
+    ranges[2, 7] = 3.0
+    scan = _scan(np.zeros(cones.shape), ranges)
+
+    def nothing(directions, lengths):
+        return np.full(len(directions), np.inf)
+
+    choice = select_direction(scan, cones, first_contact=nothing, clearance=0.25)
+    assert choice.run_start == select_direction(scan, cones).run_start == 7

@@ -8,7 +8,9 @@ Each step the vehicle scans its cones (:mod:`vcnav_perception.vision.scan`) and 
   with ``w = W_max H(a, a_opt)`` (eq. 9-11) at ``V = v_avoid in (v_obs, v_max]``; when every
   boundary is blocked it takes the selection's fallback direction, also at ``v_avoid``
   (the paper gives no answer there; its avoidance speed range is ``(V_obs, V_max]``, and at
-  ``V_min < v_obs`` any obstacle could catch the vehicle); or
+  ``V_min < v_obs`` any obstacle could catch the vehicle; with a prediction the fallback is
+  the candidate the vehicle gets farthest along, at ``v_avoid``, before a predicted extent
+  or a measured surface comes within ``rho``: :mod:`~vcnav_perception.vision.selection`); or
 * **reaches for the goal**: ``w = W_max H(a, b)``, ``b = (G - P)/|G - P|``, ``V = v_max``
   (eq. 12-13).
 
@@ -38,6 +40,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .._shared.errors import InputError, one_of
 from ..vision.cones import VisionCones
@@ -117,7 +120,24 @@ class VConePlanner:
         scan = observation.scan
         choice = None
         if not clear and scan is not None:
-            choice = select_direction(scan, self.cones, goal_direction=b, all_free=self.all_free)
+            prediction = observation.prediction
+            first_contact = None
+            if prediction is not None:
+                position, v_avoid = state.position, self.v_avoid
+
+                def first_contact(
+                    directions: NDArray[np.float64], lengths: NDArray[np.float64]
+                ) -> NDArray[np.float64]:
+                    return prediction.first_contact(position, directions, lengths, v_avoid)
+
+            choice = select_direction(
+                scan,
+                self.cones,
+                goal_direction=b,
+                all_free=self.all_free,
+                first_contact=first_contact,
+                clearance=0.0 if prediction is None else prediction.clearance,
+            )
         t1 = time.perf_counter()
         if choice is None:
             out = Command(

@@ -62,6 +62,7 @@ __all__ = [
     "MovingSpheres",
     "Prediction",
     "blocked_boundaries",
+    "first_contact",
     "merge_blocked",
     "oracle_spheres",
     "segments_blocked",
@@ -205,6 +206,15 @@ class Prediction:
         (:func:`segments_blocked`) : ``directions.shape[:-1]`` bool."""
         return segments_blocked(origin, directions, lengths, speed, self.spheres, self.clearance)
 
+    def first_contact(
+        self, origin: ArrayLike, directions: ArrayLike, lengths: ArrayLike, speed: float
+    ) -> FloatArray:
+        """How far along each segment (flown at ``speed`` from the scan time) the vehicle
+        gets before a predicted extent comes within ``clearance`` of it
+        (:func:`first_contact`): ``directions.shape[:-1]`` arc lengths, m, ``inf`` where
+        none does."""
+        return first_contact(origin, directions, lengths, speed, self.spheres, self.clearance)
+
 
 # --------------------------------------------------------------------------- the test
 def segments_blocked(
@@ -284,6 +294,81 @@ def segments_blocked(
     vertex = np.clip(vertex, lo, hi)
     lowest = np.minimum(np.minimum(q(np.broadcast_to(lo, hi.shape)), q(hi)), q(vertex))
     return np.any(valid & (lowest <= 0.0), axis=1).reshape(shape)
+
+
+def first_contact(
+    origin: ArrayLike,
+    directions: ArrayLike,
+    lengths: ArrayLike,
+    speed: float,
+    spheres: MovingSpheres,
+    clearance: float,
+) -> FloatArray:
+    """The first arc length at which each segment, flown at ``speed``, is blocked.
+
+    The smallest ``s in [0, l_i]`` with ``|origin + s d_i - x_j(s / V)| <= R_j(s / V) +
+    clearance`` for some piece ``j`` holding at ``tau = s / V``, i.e. the first ``s`` of its
+    arc window ``[lo, hi]`` where ``q(s) <= 0`` (module docstring): ``lo`` when
+    ``q(lo) <= 0``, else the root ``s* = (-B - sqrt(B^2 - A C)) / A`` where ``q`` turns
+    non-positive (the smaller root when ``A > 0``, the larger when ``A < 0``; written
+    ``C / (-B + sqrt(B^2 - A C))`` where ``B < 0``, which also holds for ``A = 0``) when it
+    lies in ``[lo, hi]``. Exact, as :func:`segments_blocked` (which is ``first_contact <= l``).
+
+    Parameters
+    ----------
+    origin, directions, lengths, speed, spheres, clearance
+        As :func:`segments_blocked`.
+
+    Returns
+    -------
+    s : (...) float
+        m, ``inf`` where no piece comes within ``clearance`` of the segment.
+    """
+    p = np.asarray(origin, dtype=np.float64)
+    d = np.asarray(directions, dtype=np.float64)
+    if p.shape != (3,) or d.shape[-1:] != (3,):
+        raise InputError(
+            f"origin must be (3,) and directions (..., 3), got {p.shape} and {d.shape}",
+            field="directions",
+        )
+    v = float(speed)
+    if not (np.isfinite(v) and v > 0.0):
+        raise InputError(f"must be a finite number > 0 m/s, got {speed}", field="speed")
+    rho = float(clearance)
+    if not (np.isfinite(rho) and rho >= 0.0):
+        raise InputError(f"must be a finite number >= 0 m, got {clearance}", field="clearance")
+    shape = d.shape[:-1]
+    length = np.broadcast_to(np.asarray(lengths, dtype=np.float64), shape).reshape(-1)
+    d = d.reshape(-1, 3)
+    out = np.full(len(d), np.inf)
+    if len(spheres) == 0 or len(d) == 0:
+        return out.reshape(shape)
+    keep = _reachable(p, spheres, v, float(length.max()), rho)
+    if not np.any(keep):
+        return out.reshape(shape)
+    c = spheres.centers[keep]
+    u = spheres.velocities[keep]
+    alpha = spheres.radii[keep] + rho  # (K,)
+    beta = spheres.growth[keep] / v
+    a = p - c  # (K, 3)
+    b = d[:, None, :] - u[None, :, :] / v  # (S, K, 3)
+    quad = np.einsum("skj,skj->sk", b, b) - beta * beta
+    half = np.einsum("skj,kj->sk", b, a) - alpha * beta
+    const = np.einsum("kj,kj->k", a, a) - alpha * alpha
+    lo = np.broadcast_to(np.maximum(v * spheres.tau_start[keep], 0.0)[None, :], quad.shape)
+    with np.errstate(invalid="ignore"):
+        hi = np.minimum(v * spheres.tau_end[keep][None, :], length[:, None])  # (S, K)
+    valid = lo <= hi
+    q_lo = (quad * lo + 2.0 * half) * lo + const
+    with np.errstate(divide="ignore", invalid="ignore"):
+        disc = half * half - quad * const
+        sq = np.sqrt(np.maximum(disc, 0.0))
+        # both forms of the same root, each where it has no cancellation
+        root = np.where(half < 0.0, const / (-half + sq), (-half - sq) / quad)
+        root = np.where((disc >= 0.0) & np.isfinite(root), root, np.inf)
+    first = np.where(q_lo <= 0.0, lo, np.where((root >= lo) & (root <= hi), root, np.inf))
+    first = np.where(valid, first, np.inf)
+    return first.min(axis=1).reshape(shape)
 
 
 def _reachable(

@@ -36,10 +36,29 @@ is beside the apex, where no boundary ray looks, so no side is known to be bette
 planner flies it at the avoidance speed ``v_avoid in (v_obs, v_max]`` (at ``V_min``, below
 ``v_obs``, any obstacle could catch the vehicle); the choice is marked ``fallback=True`` and
 the simulation logs and counts it.
+
+With a prediction (``perception.prediction: oracle | tracked``, beyond the paper) the
+farthest measured surface can be the worst way out: a predicted extent may be on its way
+into exactly that boundary, or a ring's hole may look far. The fallback then scores each
+candidate ``d`` — the outermost cone's boundaries ``d_k`` and the held heading ``a`` — by
+how far the vehicle gets along it, flown at ``v_avoid``, before anything known comes within
+``rho``:
+
+    free(d) = min( s_pred(d), max(r(d) - rho, 0) )
+
+``s_pred(d)`` the first arc length in ``[0, l_N]`` at which a predicted extent comes within
+``rho`` of ``P + s d`` at ``tau = s / v_avoid`` (``inf`` if none does; the ``first_contact``
+argument, :meth:`Prediction.first_contact
+<vcnav_perception.prediction.moving_spheres.Prediction.first_contact>`), ``r(d)`` the measured
+range (``nan`` counts as 0; for ``a``, which no boundary ray measures, the nearest surface
+the innermost cone measures around it). It takes the largest ``free``; a tie with the held
+heading holds it, other ties go to the boundary closest to the goal direction, then to the
+lowest index. Without a prediction the rule above is unchanged.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -59,6 +78,9 @@ __all__ = [
 ]
 
 AllFreePolicy = Literal["keep-heading", "run-middle"]
+#: ``first_contact(directions (K, 3), lengths (K,)) -> (K,)`` arc lengths, m, from the apex:
+#: where a predicted extent first comes within ``rho`` of each segment (``inf``: nowhere).
+FirstContact = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
 ALL_FREE_POLICIES: tuple[str, ...] = ("keep-heading", "run-middle")
 
 
@@ -136,6 +158,8 @@ def select_direction(
     *,
     goal_direction: ArrayLike | None = None,
     all_free: AllFreePolicy | str = "keep-heading",
+    first_contact: FirstContact | None = None,
+    clearance: float = 0.0,
 ) -> DirectionChoice:
     """Pick ``a_opt`` from a scan: innermost cone with a free boundary, its longest free run,
     that run's middle (see the module docstring for ties and the all-blocked fallback).
@@ -150,6 +174,12 @@ def select_direction(
     all_free : {'keep-heading', 'run-middle'}
         What a fully free *innermost* cone gives: ``a``, or its full-circle middle
         (``phi = pi``). A fully free outer cone always gives its full-circle middle.
+    first_contact : callable, optional
+        With a prediction: where its extents first come within ``rho`` of segments from the
+        apex, flown at the fallback's speed (:data:`FirstContact`). Only the all-blocked
+        fallback reads it (module docstring).
+    clearance : float
+        ``rho``, m, subtracted from measured ranges in the predictive fallback.
     """
     if scan.shape != cones.shape:
         raise InputError(f"has shape {scan.shape}, the cones {cones.shape}", field="scan")
@@ -183,6 +213,8 @@ def select_direction(
 
     # Fallback: every boundary of every cone is blocked.
     c = cones.count - 1
+    if first_contact is not None:
+        return _predictive_fallback(scan, cones, first_contact, clearance, closeness)
     ranges = np.nan_to_num(scan.range[c], nan=0.0, posinf=np.inf)
     if np.all(ranges == ranges[0]):
         # No boundary measures farther than another (e.g. an obstacle beside the apex blocks
@@ -193,3 +225,31 @@ def select_direction(
     order = np.lexsort((best_k, -closeness(directions)))
     k = int(best_k[order[0]])
     return DirectionChoice(directions[order[0]], c, float(cones.azimuths[k]), k, 0, fallback=True)
+
+
+def _predictive_fallback(
+    scan: ConeScan,
+    cones: VisionCones,
+    first_contact: FirstContact,
+    clearance: float,
+    closeness: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+) -> DirectionChoice:
+    """The all-blocked fallback with a prediction: the candidate (outermost boundaries, held
+    heading) with the largest ``free(d) = min(s_pred(d), max(r(d) - rho, 0))`` (module
+    docstring)."""
+    c = cones.count - 1
+    frame = scan.frame
+    boundaries = cones.directions(frame)[c]  # (M, 3)
+    candidates = np.vstack([boundaries, frame.axis[None, :]])  # (M + 1, 3), heading last
+    ranges = np.nan_to_num(scan.range[c], nan=0.0, posinf=np.inf)
+    around = np.nan_to_num(scan.range[0], nan=0.0, posinf=np.inf).min()
+    measured = np.maximum(np.append(ranges, around) - clearance, 0.0)
+    lengths = np.full(len(candidates), float(cones.lengths[c]))
+    predicted = np.asarray(first_contact(candidates, lengths), dtype=np.float64)
+    free = np.minimum(predicted, measured)
+    if free[-1] == free.max():
+        return DirectionChoice(frame.axis.copy(), c, float("nan"), 0, 0, fallback=True)
+    best_k = np.flatnonzero(free[:-1] == free.max())
+    order = np.lexsort((best_k, -closeness(boundaries[best_k])))
+    k = int(best_k[order[0]])
+    return DirectionChoice(boundaries[k].copy(), c, float(cones.azimuths[k]), k, 0, fallback=True)
