@@ -72,6 +72,7 @@ from .scan import ConeScan
 __all__ = [
     "ALL_FREE_POLICIES",
     "DirectionChoice",
+    "FirstContact",
     "free_intervals",
     "run_middle_azimuth",
     "select_direction",
