@@ -455,3 +455,24 @@ def test_predictive_fallback_without_predicted_contact_reads_the_measured_ranges
 
     choice = select_direction(scan, cones, first_contact=nothing, clearance=0.25)
     assert choice.run_start == select_direction(scan, cones).run_start == 7
+
+
+def test_predictive_fallback_turns_where_the_paper_turns_when_the_heading_only_ties():
+    """Nothing predicted, nothing measured around the heading, some outer boundaries see a
+    surface and others nothing: the heading ties the clear boundaries but is not better, so
+    the fallback turns to the clear boundary closest to the goal, as the paper's rule does."""
+    cones = VisionCones(half_angles_deg=(5, 10), boundaries=8)
+    ranges = np.full(cones.shape, np.inf)
+    ranges[1, [0, 1, 2, 6, 7]] = 2.0
+    scan = _scan(np.zeros(cones.shape), ranges)
+    goal = cones.directions(FRAME)[1, 4]
+
+    def nothing(directions, lengths):
+        return np.full(len(directions), np.inf)
+
+    paper = select_direction(scan, cones, goal_direction=goal)
+    predictive = select_direction(
+        scan, cones, goal_direction=goal, first_contact=nothing, clearance=0.25
+    )
+    assert paper.run_start == predictive.run_start == 4
+    assert_allclose(predictive.direction, paper.direction, atol=ATOL)

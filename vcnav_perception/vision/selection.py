@@ -51,9 +51,11 @@ how far the vehicle gets along it, flown at ``v_avoid``, before anything known c
 argument, :meth:`Prediction.first_contact
 <vcnav_perception.prediction.moving_spheres.Prediction.first_contact>`), ``r(d)`` the measured
 range (``nan`` counts as 0; for ``a``, which no boundary ray measures, the nearest surface
-the innermost cone measures around it). It takes the largest ``free``; a tie with the held
-heading holds it, other ties go to the boundary closest to the goal direction, then to the
-lowest index. Without a prediction the rule above is unchanged.
+the innermost cone measures around it). It holds the heading when ``free(a)`` is larger
+than every boundary's, or when no boundary's differs from another's and ``free(a)`` is as
+large (the paper's rule's "no side is better"); else it turns to the boundary with the
+largest ``free``, ties to the one closest to the goal direction, then to the lowest index.
+Without a prediction the rule above is unchanged.
 """
 
 from __future__ import annotations
@@ -248,9 +250,11 @@ def _predictive_fallback(
     lengths = np.full(len(candidates), float(cones.lengths[c]))
     predicted = np.asarray(first_contact(candidates, lengths), dtype=np.float64)
     free = np.minimum(predicted, measured)
-    if free[-1] == free.max():
+    ahead, sides = free[-1], free[:-1]
+    if ahead > sides.max() or (np.all(sides == sides[0]) and ahead >= sides[0]):
+        # the heading gets farthest, or no side is better and it is as good: hold
         return DirectionChoice(frame.axis.copy(), c, float("nan"), 0, 0, fallback=True)
-    best_k = np.flatnonzero(free[:-1] == free.max())
+    best_k = np.flatnonzero(sides == sides.max())
     order = np.lexsort((best_k, -closeness(boundaries[best_k])))
     k = int(best_k[order[0]])
     return DirectionChoice(boundaries[k].copy(), c, float(cones.azimuths[k]), k, 0, fallback=True)
