@@ -476,3 +476,24 @@ def test_predictive_fallback_turns_where_the_paper_turns_when_the_heading_only_t
     )
     assert paper.run_start == predictive.run_start == 4
     assert_allclose(predictive.direction, paper.direction, atol=ATOL)
+
+
+def test_predictive_fallback_takes_the_goal_ward_boundary_among_those_within_rho():
+    """Free lengths within ``rho`` of the longest are equally good (fig11-crowd-b: 3.7235 m
+    against 3.7242 m turned the vehicle from the goal and cost it 4 s): the goal decides."""
+    cones = VisionCones(half_angles_deg=(5, 10), boundaries=8)
+    scan = _scan(np.zeros(cones.shape), np.full(cones.shape, np.inf))
+    d = cones.directions(FRAME)[1]
+    free = np.array([3.0, 3.0, 3.0, 3.5, 3.0, 3.3, 3.0, 3.0, 1.0])  # boundaries, heading
+
+    def contact(directions, lengths):
+        return free.copy()
+
+    choice = select_direction(
+        scan, cones, goal_direction=d[5], first_contact=contact, clearance=0.25
+    )
+    assert choice.run_start == 5
+    choice = select_direction(
+        scan, cones, goal_direction=d[2], first_contact=contact, clearance=0.25
+    )
+    assert choice.run_start == 3  # 3.0 is more than rho short of 3.5

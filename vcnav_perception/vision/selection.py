@@ -53,8 +53,10 @@ argument, :meth:`Prediction.first_contact
 range (``nan`` counts as 0; for ``a``, which no boundary ray measures, the nearest surface
 the innermost cone measures around it). It holds the heading when ``free(a)`` is larger
 than every boundary's, or when no boundary's differs from another's and ``free(a)`` is as
-large (the paper's rule's "no side is better"); else it turns to the boundary with the
-largest ``free``, ties to the one closest to the goal direction, then to the lowest index.
+large (the paper's rule's "no side is better"); else it turns to a boundary with the
+largest ``free`` to within ``rho`` (the clearance the whole test works at: free lengths
+that close are equally good, and a millimetre more must not turn the vehicle from the
+goal), the one closest to the goal direction, then the lowest index.
 Without a prediction the rule above is unchanged.
 """
 
@@ -254,7 +256,7 @@ def _predictive_fallback(
     if ahead > sides.max() or (np.all(sides == sides[0]) and ahead >= sides[0]):
         # the heading gets farthest, or no side is better and it is as good: hold
         return DirectionChoice(frame.axis.copy(), c, float("nan"), 0, 0, fallback=True)
-    best_k = np.flatnonzero(sides == sides.max())
+    best_k = np.flatnonzero(sides >= sides.max() - clearance)  # within rho: equally good
     order = np.lexsort((best_k, -closeness(boundaries[best_k])))
     k = int(best_k[order[0]])
     return DirectionChoice(boundaries[k].copy(), c, float(cones.azimuths[k]), k, 0, fallback=True)
