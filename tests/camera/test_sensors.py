@@ -377,3 +377,62 @@ def test_d435_depth_rms_error_below_two_percent_at_two_metres():
     assert rms / 2.0 < 0.02
     # and it is the white paper's own figure z^2 s / (f B), s = 0.08 px, f = 424 px, B = 50 mm
     assert rms == pytest.approx(2.0**2 * 0.08 / (424.0 * 0.05), rel=0.05)
+
+
+# ----------------------------------------------------------------------------- the fast paths
+def _blocky_scene(seed: int) -> np.ndarray:
+    """A VGA z-depth image of boards at random depths (0.2-9 m) over a far wall, with holes
+    (NaN) and no-return patches (+inf): many depth edges of every width."""
+    rng = np.random.default_rng(seed)
+    depth = wall(float(rng.uniform(4.0, 9.0)))
+    for _ in range(25):
+        v, u = rng.integers(0, 480), rng.integers(0, 640)
+        h, w = rng.integers(3, 120), rng.integers(1, 160)
+        depth[v : v + h, u : u + w] = rng.uniform(0.2, 6.0)
+    for value in (np.nan, np.inf):
+        for _ in range(6):
+            v, u = rng.integers(0, 480), rng.integers(0, 640)
+            depth[v : v + rng.integers(1, 40), u : u + rng.integers(1, 60)] = value
+    return depth
+
+
+def _shadowed_by_definition(depth: np.ndarray, camera: PinholeCamera, baseline: float):
+    """``min_{u' > u} (u' - d(u')) < u - d(u)`` with a running minimum over the whole row
+    (the model's definition, written plainly)."""
+    z = np.asarray(depth, dtype=np.float64)
+    flip = baseline * camera.fx < 0
+    if flip:
+        z = z[:, ::-1]
+    finite = np.isfinite(z)
+    u = np.arange(z.shape[1], dtype=np.float64)
+    disparity = np.abs(camera.fx * baseline) / np.where(finite, z, np.inf)
+    landing = np.where(np.isnan(z), np.inf, u[None, :] - disparity)
+    right = np.minimum.accumulate(landing[:, ::-1], axis=1)[:, ::-1]
+    nearest_right = np.full_like(right, np.inf)
+    nearest_right[:, :-1] = right[:, 1:]
+    hidden = finite & (nearest_right < landing - 1e-9)
+    return hidden[:, ::-1] if flip else hidden
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+@pytest.mark.parametrize("baseline", [0.05, -0.075, 0.6])
+def test_shadow_windowed_minimum_hides_exactly_the_pixels_of_the_definition(seed, baseline):
+    depth = _blocky_scene(seed)
+    hidden = Shadow(baseline).shadowed(depth, VGA)
+    expected = _shadowed_by_definition(depth, VGA, baseline)
+    assert expected.sum() > 1000  # the scene has shadows to find
+    np.testing.assert_array_equal(hidden, expected)
+
+
+@pytest.mark.parametrize("seed", [0, 5, 9])
+def test_axial_noise_draws_and_rounds_as_its_formula(seed):
+    """Same draws in the same order, same float64 roundings: ``z + N(0, 1) sigma(z)``."""
+    depth = _blocky_scene(seed)
+    model = AxialNoise(3.3e-4, 1.5e-3, scale=2.5)
+    out, _ = model.apply(depth, VGA, np.random.default_rng(seed))
+    hit = np.isfinite(depth)
+    z = depth[hit].astype(np.float64)
+    noisy = z + np.random.default_rng(seed).standard_normal(z.size) * model.sigma(z)
+    expected = depth.copy()
+    expected[hit] = np.where(noisy > 0, noisy, np.nan)
+    assert out.tobytes() == expected.tobytes()

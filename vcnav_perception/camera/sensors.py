@@ -106,6 +106,7 @@ or ``TYPE:VALUE`` with a model's main parameter: ``dropout:0.05``, ``resolution:
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
@@ -369,8 +370,17 @@ class AxialNoise(SensorModel):
         hit = np.isfinite(depth)
         if self.scale > 0 and hit.any():
             z = depth[hit].astype(np.float64)
-            noisy = z + rng.standard_normal(z.size) * self.sigma(z)
-            depth[hit] = np.where(noisy > 0, noisy, np.nan)
+            # z + N(0, 1) sigma(z), sigma = scale (a + b z z), in place (the same roundings:
+            # each product and sum is commutative)
+            sigma = self.b * z
+            sigma *= z
+            sigma += self.a
+            sigma *= self.scale
+            noisy = rng.standard_normal(z.size)
+            noisy *= sigma
+            noisy += z
+            noisy[noisy <= 0] = np.nan  # never NaN before: z and sigma are finite
+            depth[hit] = noisy
         return depth, camera
 
 
@@ -561,21 +571,42 @@ class Shadow(SensorModel):
         object.__setattr__(self, "baseline", b)
 
     def shadowed(self, depth: ArrayLike, camera: PinholeCamera) -> NDArray[np.bool_]:
-        """Pixels hidden from the second viewpoint : (H, W) bool (finite pixels only)."""
-        z = np.asarray(depth, dtype=np.float64)
-        finite = np.isfinite(z)
+        """Pixels hidden from the second viewpoint : (H, W) bool (finite pixels only).
+
+        Only the pixels within ``K = ceil(max disparity)`` columns to the right can hide a
+        pixel (one farther right lands at least one column right of it), so the smallest
+        landing column to the right is taken over that window, by doubling (``log2 K``
+        elementwise minima of whole images), not over the rest of the row: the same
+        comparisons, hence the same pixels, at a fraction of a running minimum's cost."""
+        z = np.asarray(depth)
         flip = self.baseline * camera.fx < 0  # mirror the rows: the viewpoint is then at +x
         if flip:
-            z, finite = z[:, ::-1], finite[:, ::-1]
-        u = np.arange(z.shape[1], dtype=np.float64)
-        disparity = np.abs(camera.fx * self.baseline) / np.where(finite, z, np.inf)
-        # no return: disparity 0; invalid: lands nowhere (cannot hide anything)
-        landing = np.where(np.isnan(z), np.inf, u[None, :] - disparity)
-        # smallest landing column strictly to the right of each pixel
-        right = np.minimum.accumulate(landing[:, ::-1], axis=1)[:, ::-1]
-        nearest_right = np.full_like(right, np.inf)
-        nearest_right[:, :-1] = right[:, 1:]
-        hidden = finite & (nearest_right < landing - 1e-9)
+            z = z[:, ::-1]
+        finite = np.isfinite(z)
+        width = z.shape[1]
+        scale = np.abs(camera.fx * self.baseline)
+        # landing column u - d, d = |fx b| / z (float64): no return lands at u (d = 0);
+        # invalid lands nowhere (NaN, then inf: it cannot hide anything)
+        landing = np.divide(scale, z, dtype=np.float64)
+        nearest = float(np.min(z, where=finite, initial=np.inf))
+        reach = float(np.divide(scale, nearest, dtype=np.float64))  # the largest disparity
+        np.subtract(np.arange(width, dtype=np.float64)[None, :], landing, out=landing)
+        np.copyto(landing, np.inf, where=np.isnan(landing))
+        # smallest landing column among the next `span` pixels to the right (inf past the
+        # row's end), the span doubling until it holds every pixel that can hide one
+        right = np.empty_like(landing)
+        right[:, :-1] = landing[:, 1:]
+        right[:, -1] = np.inf
+        spare = np.empty_like(landing)
+        span, need = 1, math.ceil(reach) if reach < width else width
+        while span < need:
+            np.minimum(right[:, :-span], right[:, span:], out=spare[:, :-span])
+            spare[:, -span:] = right[:, -span:]
+            right, spare = spare, right
+            span *= 2
+        landing -= 1e-9
+        hidden = np.less(right, landing, out=np.empty(z.shape, dtype=bool))
+        hidden &= finite
         return hidden[:, ::-1] if flip else hidden
 
     def _apply(
