@@ -222,3 +222,29 @@ def test_free_fraction_legend_is_off_every_line(level):
         assert overlap_w <= 0 or overlap_h <= 0
     finally:
         plt.close(fig)
+
+
+def test_labels_are_placed_as_after_a_full_draw(crowd, crossing, tmp_path, monkeypatch):
+    """``_place_tags`` settles the layout without drawing the figure; the labels land where
+    they land when the whole figure is drawn first (as it once was)."""
+    place = plots._place_tags
+    placed: dict[bool, list] = {True: [], False: []}
+
+    def recording(drawn_first: bool):
+        def run(fig, tags):
+            if drawn_first:
+                fig.canvas.draw()
+            place(fig, tags)
+            placed[drawn_first].append(
+                [(t.label.get_position(), t.label.get_ha(), t.label.get_va()) for t in tags]
+            )
+
+        return run
+
+    monkeypatch.setattr(plots, "_save", lambda fig, path: plt.close(fig) or path)
+    for drawn_first in (True, False):
+        monkeypatch.setattr(plots, "_place_tags", recording(drawn_first))
+        plots.plot_comparison([crowd], tmp_path, "crowd")
+        plots.plot_comparison(crossing, tmp_path, "crossing")
+    assert sum(len(tags) for tags in placed[True]) >= 5  # labels to place
+    assert placed[False] == placed[True]

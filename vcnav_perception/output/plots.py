@@ -230,8 +230,15 @@ def _place_tags(fig: Any, tags: Sequence[_Tag]) -> None:
     else the spot of least overlap); a thin line joins each label to its obstacle."""
     if not tags:
         return
-    fig.canvas.draw()  # lays the axes out (equal aspect), so display coordinates are final
+    # what a draw would settle first, without drawing: the equal-aspect axes boxes (the
+    # figure has no layout engine, nothing else moves them), so display coordinates are
+    # final, then each label's offset-points transform from its anchor there
+    for ax in fig.axes:
+        if ax.get_visible():
+            ax.apply_aspect()
     renderer = fig.canvas.get_renderer()
+    for tag in tags:
+        tag.label.update_positions(renderer)
     to_points = 72.0 / fig.dpi
     placed: list[Any] = [t.patch.get_window_extent(renderer) for t in tags if t.patch is not None]
     for tag in tags:
