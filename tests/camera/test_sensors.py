@@ -436,3 +436,26 @@ def test_axial_noise_draws_and_rounds_as_its_formula(seed):
     expected = depth.copy()
     expected[hit] = np.where(noisy > 0, noisy, np.nan)
     assert out.tobytes() == expected.tobytes()
+
+
+@pytest.mark.parametrize("seed", [0, 4])
+def test_quantisations_round_as_their_formulas(seed):
+    """In-place arithmetic, the same roundings: ``step round(z / step)`` and
+    ``1 / (q round(1 / (q z)))``, bit for bit."""
+    depth = _blocky_scene(seed)
+    depth[:3, :] = 1e-4  # rounds to 0: invalid, or to no disparity: no return
+    depth[3:6, :] = 1000.0
+    hit = np.isfinite(depth)
+    z = depth[hit].astype(np.float64)
+    step = Quantisation(0.004)
+    q = step.step * np.round(z / step.step)
+    expected = depth.copy()
+    expected[hit] = np.where(q > 0, q, np.nan)
+    assert step.apply(depth, VGA)[0].tobytes() == expected.tobytes()
+    disparity = DisparityQuantisation(580.0, 0.075, 1.0 / 8.0)
+    q = disparity.inverse_depth_step
+    levels = np.round(1.0 / (q * z))
+    expected = depth.copy()
+    with np.errstate(divide="ignore"):
+        expected[hit] = np.where(levels > 0, 1.0 / (q * levels), np.inf)
+    assert disparity.apply(depth, VGA)[0].tobytes() == expected.tobytes()

@@ -101,12 +101,13 @@ def check_depth_image(depth: ArrayLike, shape: tuple[int, int] | None = None) ->
             field="depth",
         )
     out = z.astype(np.float32, copy=True)
-    if np.any(out < 0):
-        raise InputError(
-            f"has negative depths (min {float(np.nanmin(out))}); z-depth must be >= 0",
-            field="depth",
-        )
-    out[out == 0] = np.nan
+    if np.any(out <= 0):  # one pass over the image in the common case (neither)
+        if np.any(out < 0):
+            raise InputError(
+                f"has negative depths (min {float(np.nanmin(out))}); z-depth must be >= 0",
+                field="depth",
+            )
+        out[out == 0] = np.nan
     return out
 
 

@@ -399,8 +399,12 @@ class Quantisation(SensorModel):
         self, depth: DepthImage, camera: PinholeCamera, rng: np.random.Generator
     ) -> tuple[DepthImage, PinholeCamera]:
         hit = np.isfinite(depth)
-        q = self.step * np.round(depth[hit].astype(np.float64) / self.step)
-        depth[hit] = np.where(q > 0, q, np.nan)
+        q = depth[hit].astype(np.float64)
+        q /= self.step  # step round(z / step), in place
+        np.round(q, out=q)
+        q *= self.step
+        q[q <= 0] = np.nan  # z finite: q is never NaN before
+        depth[hit] = q
         return depth, camera
 
 
@@ -437,9 +441,14 @@ class DisparityQuantisation(SensorModel):
     ) -> tuple[DepthImage, PinholeCamera]:
         hit = np.isfinite(depth)
         q = self.inverse_depth_step
-        levels = np.round(1.0 / (q * depth[hit].astype(np.float64)))
+        levels = depth[hit].astype(np.float64)
+        levels *= q  # round(1 / (q z)), in place
+        np.divide(1.0, levels, out=levels)
+        np.round(levels, out=levels)
+        levels *= q  # 1 / (q level); level 0 (never negative): 1 / 0 = inf, no return
         with np.errstate(divide="ignore"):
-            depth[hit] = np.where(levels > 0, 1.0 / (q * levels), np.inf)
+            np.divide(1.0, levels, out=levels)
+        depth[hit] = levels
         return depth, camera
 
 
