@@ -977,3 +977,26 @@ def test_integer_depth_keeps_its_shape_and_values(shape) -> None:
     expected = raw.astype(np.float64) / 1000.0
     expected.flat[0] = np.inf
     np.testing.assert_allclose(z, expected, rtol=1e-7)
+
+
+@pytest.mark.parametrize(
+    "region", [(0, 480, 0, 640), (37, 211, 5, 630), (200, 201, 319, 320), (472, 480, 0, 9)]
+)
+def test_tile_minima_of_a_region_are_those_of_the_whole_image(region):
+    """A scan-only frame's ranges are inf outside its window: reducing only the tiles that
+    meet the window gives every tile's minimum."""
+    from vcnav_perception.perception.tiles import pixel_tiles
+
+    camera = PinholeCamera(640, 480, 337.0, 337.0, 319.5, 239.5)
+    tiles = pixel_tiles(camera)
+    ranges = np.full(camera.shape, np.inf)
+    v0, v1, u0, u1 = region
+    rng = np.random.default_rng(v0 + u1)
+    inside = rng.uniform(0.3, 9.0, (v1 - v0, u1 - u0))
+    inside[rng.random(inside.shape) < 0.3] = np.inf
+    ranges[v0:v1, u0:u1] = inside
+    whole = np.minimum.reduceat(
+        np.minimum.reduceat(ranges, tiles.row_starts, axis=0), tiles.col_starts, axis=1
+    ).ravel()
+    np.testing.assert_array_equal(depth_module._tile_minima(ranges, tiles, region), whole)
+    np.testing.assert_array_equal(depth_module._tile_minima(ranges, tiles, None), whole)

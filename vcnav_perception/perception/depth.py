@@ -135,7 +135,7 @@ from ..world.geometry import unit_vector
 from ..world.kinematics import VehicleState
 from ..world.obstacles import ObstacleSet
 from .arcs import points_blocked
-from .tiles import TileLevels, open_tiles, pixel_tiles, tile_levels
+from .tiles import PixelTiles, TileLevels, open_tiles, pixel_tiles, tile_levels
 
 __all__ = ["DepthPerception", "DepthScanner", "scan_depth"]
 
@@ -490,10 +490,7 @@ def _pixels_blocked(
     if np.all(blocked):
         return blocked
     tiles = pixel_tiles(camera)
-    r_near = r_flat.reshape(near.shape)
-    r_min = np.minimum.reduceat(
-        np.minimum.reduceat(r_near, tiles.row_starts, axis=0), tiles.col_starts, axis=1
-    ).ravel()
+    r_min = _tile_minima(r_flat.reshape(near.shape), tiles, region)
     chosen = open_tiles(r_min, tiles, frame, half_angles, lengths, ~blocked, rho)
     pixels = tiles.pixels[chosen].ravel()
     pixels = pixels[pixels >= 0]
@@ -501,6 +498,27 @@ def _pixels_blocked(
     if pixels.size:
         blocked |= exact(pixels, r_flat[pixels])
     return blocked
+
+
+def _tile_minima(
+    ranges: FloatArray, tiles: PixelTiles, region: tuple[int, int, int, int] | None
+) -> FloatArray:
+    """The smallest of ``ranges`` (H, W) in each tile of ``tiles`` : (tiles,) float, row-major;
+    with ``region`` (v0, v1, u0, u1), outside which every range is ``inf``, only the tiles
+    that meet it are reduced (the others' minimum is ``inf``)."""
+    rows, cols = tiles.row_starts, tiles.col_starts
+    if region is None:
+        return np.minimum.reduceat(np.minimum.reduceat(ranges, rows, axis=0), cols, axis=1).ravel()
+    v0, v1, u0, u1 = region
+    size = tiles.size
+    a, b, c, d = v0 // size, -(-v1 // size), u0 // size, -(-u1 // size)
+    out = np.full((len(rows), len(cols)), np.inf)
+    if a < b and c < d:
+        inside = ranges[rows[a] : rows[b - 1] + size, cols[c] : cols[d - 1] + size]
+        out[a:b, c:d] = np.minimum.reduceat(
+            np.minimum.reduceat(inside, rows[a:b] - rows[a], axis=0), cols[c:d] - cols[c], axis=1
+        )
+    return out.ravel()
 
 
 #: Above this many fine tiles to visit, sparse passes come first, each followed by a
