@@ -27,6 +27,7 @@ from vcnav_perception.camera.sensors import (
     SensorChain,
     Shadow,
     fit_axial_noise,
+    incidence_cosine,
     parse_sensor,
     sensor_from_config,
 )
@@ -459,3 +460,44 @@ def test_quantisations_round_as_their_formulas(seed):
     with np.errstate(divide="ignore"):
         expected[hit] = np.where(levels > 0, 1.0 / (q * levels), np.inf)
     assert disparity.apply(depth, VGA)[0].tobytes() == expected.tobytes()
+
+
+def _incidence_cosine_by_definition(depth: np.ndarray, camera: PinholeCamera) -> np.ndarray:
+    """The (H, W, 3) form: back-projected points, one-sided tangents, ``np.cross``."""
+    z = np.asarray(depth, dtype=np.float64)
+    finite = np.isfinite(z)
+    points = np.where(finite, z, 0.0)[..., None] * camera.pixel_rays
+    points[~finite] = np.nan
+
+    def one_sided(axis: int) -> np.ndarray:
+        forward, backward = np.full_like(points, np.nan), np.full_like(points, np.nan)
+        change_f, change_b = np.full(z.shape, np.inf), np.full(z.shape, np.inf)
+        if z.shape[axis] > 1:
+            lo, hi = [slice(None)] * 2, [slice(None)] * 2
+            lo[axis], hi[axis] = slice(None, -1), slice(1, None)
+            step = points[tuple(hi)] - points[tuple(lo)]
+            with np.errstate(invalid="ignore"):
+                change = np.abs(z[tuple(hi)] - z[tuple(lo)])
+            change = np.where(np.isnan(change), np.inf, change)
+            forward[tuple(lo)], backward[tuple(hi)] = step, step
+            change_f[tuple(lo)], change_b[tuple(hi)] = change, change
+        return np.where((change_f <= change_b)[..., None], forward, backward)
+
+    normal = np.cross(one_sided(1), one_sided(0))
+    norm = np.linalg.norm(normal, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos = np.abs(np.einsum("hwi,hwi->hw", normal, camera.pixel_directions)) / norm
+    return np.where(finite & (norm > 0), cos, np.nan)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_incidence_cosine_per_coordinate_is_the_cross_product_form_bit_for_bit(seed):
+    depth = _blocky_scene(seed)
+    expected = _incidence_cosine_by_definition(depth, VGA)
+    assert np.isfinite(expected).sum() > 100_000
+    assert incidence_cosine(depth, VGA).tobytes() == expected.tobytes()
+    column, row = PinholeCamera(1, 5, 3.0, 3.0, 0.0, 2.0), PinholeCamera(7, 1, 3.0, 3.0, 3.0, 0.0)
+    for camera in (column, row):  # one pixel wide or tall: no neighbour on that axis
+        z = np.random.default_rng(seed).uniform(1.0, 2.0, camera.shape).astype(np.float32)
+        got = incidence_cosine(z, camera)
+        assert got.tobytes() == _incidence_cosine_by_definition(z, camera).tobytes()

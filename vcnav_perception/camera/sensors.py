@@ -507,35 +507,50 @@ class RangeLimits(SensorModel):
         return depth, camera
 
 
-def _one_sided(points: FloatArray, z: FloatArray, axis: int) -> FloatArray:
-    """Tangent along one image axis (1: columns, 0: rows) : (H, W, 3), the difference to the
-    next or the previous pixel, whichever changes the depth less; NaN where neither
-    neighbour has a finite depth."""
-    forward = np.full_like(points, np.nan)
-    backward = np.full_like(points, np.nan)
-    change_f = np.full(z.shape, np.inf)
-    change_b = np.full(z.shape, np.inf)
-    if z.shape[axis] > 1:
-        lo, hi = [slice(None)] * 2, [slice(None)] * 2
-        lo[axis], hi[axis] = slice(None, -1), slice(1, None)
-        first, second = tuple(lo), tuple(hi)
-        step = points[second] - points[first]
-        with np.errstate(invalid="ignore"):  # inf - inf: no usable neighbour
-            change = np.abs(z[second] - z[first])
-        change = np.where(np.isnan(change), np.inf, change)
-        forward[first], backward[second] = step, step
-        change_f[first], change_b[second] = change, change
-    return np.where((change_f <= change_b)[..., None], forward, backward)
+def _one_sided(
+    points: tuple[FloatArray, FloatArray, FloatArray], z: FloatArray, axis: int
+) -> list[FloatArray]:
+    """Tangent along one image axis (1: columns, 0: rows), one (H, W) array per coordinate of
+    the back-projected ``points``: the difference to the next or the previous pixel,
+    whichever changes the depth less; NaN where neither neighbour has a finite depth."""
+    n = z.shape[axis]
+    lo, hi = [slice(None)] * 2, [slice(None)] * 2
+    lo[axis], hi[axis] = slice(None, n - 1), slice(1, None)
+    first, second = tuple(lo), tuple(hi)
+    with np.errstate(invalid="ignore"):  # inf - inf: no usable neighbour
+        change = np.abs(z[second] - z[first])
+    change[np.isnan(change)] = np.inf
+    change_f = np.full(z.shape, np.inf)  # to the next pixel
+    change_b = np.full(z.shape, np.inf)  # to the previous one
+    change_f[first], change_b[second] = change, change
+    forward = change_f <= change_b
+    tangent = []
+    for p in points:
+        step = np.full(z.shape, np.nan)
+        np.subtract(p[second], p[first], out=step[first])  # forward differences
+        backward = np.full(z.shape, np.nan)
+        backward[second] = step[first]
+        np.copyto(step, backward, where=~forward)
+        tangent.append(step)
+    return tangent
 
 
 def incidence_cosine(depth: ArrayLike, camera: PinholeCamera) -> FloatArray:
     """``|cos|`` of the angle between each pixel ray and the surface normal estimated from
-    the depth image (see :class:`GrazingIncidence`) : (H, W) float, NaN where unknown."""
+    the depth image (see :class:`GrazingIncidence`) : (H, W) float, NaN where unknown.
+
+    Per coordinate on (H, W) images (the same elementwise operations, in the same order, as
+    on the (H, W, 3) points and ``np.cross``)."""
     z = np.asarray(depth, dtype=np.float64)
     finite = np.isfinite(z)
-    points = np.where(finite, z, 0.0)[..., None] * camera.pixel_rays
-    points[~finite] = np.nan
-    normal = np.cross(_one_sided(points, z, 1), _one_sided(points, z, 0))
+    z_known = np.where(finite, z, np.nan)
+    rays = camera.pixel_rays
+    points = (z_known * rays[..., 0], z_known * rays[..., 1], z_known * rays[..., 2])
+    a, b = _one_sided(points, z, 1), _one_sided(points, z, 0)
+    normal = np.empty((*z.shape, 3))
+    for i, (j, k) in enumerate(((1, 2), (2, 0), (0, 1))):  # a x b, as np.cross computes it
+        np.multiply(a[j], b[k], out=normal[..., i])
+        normal[..., i] -= a[k] * b[j]
     norm = np.linalg.norm(normal, axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):
         cos = np.abs(np.einsum("hwi,hwi->hw", normal, camera.pixel_directions)) / norm
