@@ -523,3 +523,40 @@ def test_a_box_reaching_behind_the_camera_is_bounded_by_its_clipped_outline(
     inside = np.zeros(SMALL.shape, dtype=bool)
     inside[v0:v1, u0:u1] = True
     assert not np.any(meets & ~inside)
+
+
+def test_boxes_reaching_behind_the_camera_read_what_casting_every_ray_reads() -> None:
+    """A floor under the UAV and a wall beside it reach behind the camera: only the rays
+    that meet their boxes are made and cast, and the image is bit for bit the per-pixel
+    minimum of casting every pixel ray of each obstacle's rectangle into it."""
+    from vcnav_perception.camera import rendering
+
+    floor = Obstacle(
+        "floor",
+        body_mesh(make_primitive("box"), [40.0, 20.0, 0.2]),
+        Static(np.array([10.0, 0.0, -0.1])),
+        np.eye(3),
+    )
+    wall = Obstacle(
+        "wall",
+        body_mesh(make_primitive("box"), [40.0, 0.2, 4.0]),
+        Static(np.array([10.0, 3.0, 2.0])),
+        np.eye(3),
+    )
+    renderer = DepthRenderer(ObstacleSet([floor, wall]), VGA)
+    pose = camera_pose([0.0, 0.0, 2.0], [1.0, 0.2, -0.1])
+    visits = list(renderer._visits(pose, 0.0, np.inf))
+    assert len(visits) == 2 and all(v.slab for v in visits)
+    expected = np.full(VGA.shape, np.inf, dtype=np.float32)
+    for visit in visits:
+        v0, v1, u0, u1 = visit.bounds
+        rays = renderer._body_rays(visit, slice(v0, v1), slice(u0, u1)).reshape(-1, 6)
+        hits = rendering._cast_rays(visit.obstacle.raycasting_scene, rays)
+        window = expected[v0:v1, u0:u1]
+        np.minimum(window, hits.reshape(window.shape), out=window)
+    depth = renderer.render(pose, 0.0)
+    assert renderer.last_rays_cast < sum(
+        (v.bounds[1] - v.bounds[0]) * (v.bounds[3] - v.bounds[2]) for v in visits
+    )
+    assert np.isfinite(depth).mean() > 0.3
+    assert depth.tobytes() == expected.tobytes()

@@ -490,28 +490,48 @@ class DepthRenderer:
         arrays, the pixels ``(rows[k], cols[k])`` (K, 6). Elementwise float32 operations in
         a fixed order, so a pixel's ray is the same bits whichever way it is asked for (a
         matrix product is not: BLAS rounds a lone row differently)."""
-        m = visit.cam_to_body
-        xc = self._ray_x[cols] * m[:, 0] + m[:, 2]
-        yc = self._ray_y[rows] * m[:, 1]
-        if isinstance(rows, slice):
-            yc, xc = yc[:, None, :], xc[None, :, :]
+        yc, xc = self._direction_terms(visit, rows, cols)
         out = np.empty((*np.broadcast_shapes(yc.shape, xc.shape)[:-1], 6), dtype=np.float32)
         out[..., :3] = visit.origin
         np.add(yc, xc, out=out[..., 3:])
         return out
 
+    def _body_directions(
+        self, visit: _Visit, rows: NDArray[np.intp] | slice, cols: NDArray[np.intp] | slice
+    ) -> NDArray[np.float32]:
+        """The directions of :meth:`_body_rays` alone, (h, w, 3) or (K, 3), the same bits."""
+        yc, xc = self._direction_terms(visit, rows, cols)
+        return np.add(yc, xc)
+
+    def _direction_terms(
+        self, visit: _Visit, rows: NDArray[np.intp] | slice, cols: NDArray[np.intp] | slice
+    ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        m = visit.cam_to_body
+        xc = self._ray_x[cols] * m[:, 0] + m[:, 2]
+        yc = self._ray_y[rows] * m[:, 1]
+        if isinstance(rows, slice):
+            yc, xc = yc[:, None, :], xc[None, :, :]
+        return yc, xc
+
     def _hits(self, visit: _Visit, rays: NDArray[np.float32]) -> DepthImage:
         """First hits of body-frame rays (K, 6) (:meth:`_body_rays`) on one obstacle : (K,)
         float32 z-depth, ``inf`` for a miss; with ``visit.slab`` only the rays that meet
         its box are cast."""
-        scene = visit.obstacle.raycasting_scene
         if not visit.slab:
             self.last_rays_cast += len(rays)
-            return _cast_rays(scene, rays)
-        hits = np.full(len(rays), np.inf, dtype=np.float32)
-        sel = np.flatnonzero(_rays_meet_box(visit.origin, rays[:, 3:], *visit.box))
+            return _cast_rays(visit.obstacle.raycasting_scene, rays)
+        return self._slab_hits(visit, rays[:, 3:])
+
+    def _slab_hits(self, visit: _Visit, directions: NDArray[np.float32]) -> DepthImage:
+        """:meth:`_hits` of the rays from ``visit.origin`` along body-frame ``directions``
+        (K, 3) when ``visit.slab``: only the rays that meet its box are made and cast."""
+        hits = np.full(len(directions), np.inf, dtype=np.float32)
+        sel = np.flatnonzero(_rays_meet_box(visit.origin, directions, *visit.box))
         if sel.size:
-            hits[sel] = _cast_rays(scene, rays[sel])
+            rays = np.empty((sel.size, 6), dtype=np.float32)
+            rays[:, :3] = visit.origin
+            rays[:, 3:] = directions[sel]
+            hits[sel] = _cast_rays(visit.obstacle.raycasting_scene, rays)
             self.last_rays_cast += sel.size
         return hits
 
@@ -546,8 +566,12 @@ class DepthRenderer:
         for visit in self._visits(pose, t, hi):
             v0, v1, u0, u1 = visit.bounds
             window = depth[v0:v1, u0:u1]
-            rays = self._body_rays(visit, slice(v0, v1), slice(u0, u1))
-            hits = self._hits(visit, rays.reshape(-1, 6))
+            if visit.slab:  # most rays may miss the box: only those that meet it are made
+                dirs = self._body_directions(visit, slice(v0, v1), slice(u0, u1))
+                hits = self._slab_hits(visit, dirs.reshape(-1, 3))
+            else:
+                rays = self._body_rays(visit, slice(v0, v1), slice(u0, u1))
+                hits = self._hits(visit, rays.reshape(-1, 6))
             np.minimum(window, hits.reshape(window.shape), out=window)
         return apply_depth_limits(depth, lo, hi)
 
