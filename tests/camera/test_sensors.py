@@ -27,6 +27,7 @@ from vcnav_perception.camera.sensors import (
     SensorChain,
     Shadow,
     fit_axial_noise,
+    incidence_cosine,
     parse_sensor,
     sensor_from_config,
 )
@@ -377,3 +378,126 @@ def test_d435_depth_rms_error_below_two_percent_at_two_metres():
     assert rms / 2.0 < 0.02
     # and it is the white paper's own figure z^2 s / (f B), s = 0.08 px, f = 424 px, B = 50 mm
     assert rms == pytest.approx(2.0**2 * 0.08 / (424.0 * 0.05), rel=0.05)
+
+
+# ----------------------------------------------------------------------------- the fast paths
+def _blocky_scene(seed: int) -> np.ndarray:
+    """A VGA z-depth image of boards at random depths (0.2-9 m) over a far wall, with holes
+    (NaN) and no-return patches (+inf): many depth edges of every width."""
+    rng = np.random.default_rng(seed)
+    depth = wall(float(rng.uniform(4.0, 9.0)))
+    for _ in range(25):
+        v, u = rng.integers(0, 480), rng.integers(0, 640)
+        h, w = rng.integers(3, 120), rng.integers(1, 160)
+        depth[v : v + h, u : u + w] = rng.uniform(0.2, 6.0)
+    for value in (np.nan, np.inf):
+        for _ in range(6):
+            v, u = rng.integers(0, 480), rng.integers(0, 640)
+            depth[v : v + rng.integers(1, 40), u : u + rng.integers(1, 60)] = value
+    return depth
+
+
+def _shadowed_by_definition(depth: np.ndarray, camera: PinholeCamera, baseline: float):
+    """``min_{u' > u} (u' - d(u')) < u - d(u)`` with a running minimum over the whole row
+    (the model's definition, written plainly)."""
+    z = np.asarray(depth, dtype=np.float64)
+    flip = baseline * camera.fx < 0
+    if flip:
+        z = z[:, ::-1]
+    finite = np.isfinite(z)
+    u = np.arange(z.shape[1], dtype=np.float64)
+    disparity = np.abs(camera.fx * baseline) / np.where(finite, z, np.inf)
+    landing = np.where(np.isnan(z), np.inf, u[None, :] - disparity)
+    right = np.minimum.accumulate(landing[:, ::-1], axis=1)[:, ::-1]
+    nearest_right = np.full_like(right, np.inf)
+    nearest_right[:, :-1] = right[:, 1:]
+    hidden = finite & (nearest_right < landing - 1e-9)
+    return hidden[:, ::-1] if flip else hidden
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+@pytest.mark.parametrize("baseline", [0.05, -0.075, 0.6])
+def test_shadow_windowed_minimum_hides_exactly_the_pixels_of_the_definition(seed, baseline):
+    depth = _blocky_scene(seed)
+    hidden = Shadow(baseline).shadowed(depth, VGA)
+    expected = _shadowed_by_definition(depth, VGA, baseline)
+    assert expected.sum() > 1000  # the scene has shadows to find
+    np.testing.assert_array_equal(hidden, expected)
+
+
+@pytest.mark.parametrize("seed", [0, 5, 9])
+def test_axial_noise_draws_and_rounds_as_its_formula(seed):
+    """Same draws in the same order, same float64 roundings: ``z + N(0, 1) sigma(z)``."""
+    depth = _blocky_scene(seed)
+    model = AxialNoise(3.3e-4, 1.5e-3, scale=2.5)
+    out, _ = model.apply(depth, VGA, np.random.default_rng(seed))
+    hit = np.isfinite(depth)
+    z = depth[hit].astype(np.float64)
+    noisy = z + np.random.default_rng(seed).standard_normal(z.size) * model.sigma(z)
+    expected = depth.copy()
+    expected[hit] = np.where(noisy > 0, noisy, np.nan)
+    assert out.tobytes() == expected.tobytes()
+
+
+@pytest.mark.parametrize("seed", [0, 4])
+def test_quantisations_round_as_their_formulas(seed):
+    """In-place arithmetic, the same roundings: ``step round(z / step)`` and
+    ``1 / (q round(1 / (q z)))``, bit for bit."""
+    depth = _blocky_scene(seed)
+    depth[:3, :] = 1e-4  # rounds to 0: invalid, or to no disparity: no return
+    depth[3:6, :] = 1000.0
+    hit = np.isfinite(depth)
+    z = depth[hit].astype(np.float64)
+    step = Quantisation(0.004)
+    q = step.step * np.round(z / step.step)
+    expected = depth.copy()
+    expected[hit] = np.where(q > 0, q, np.nan)
+    assert step.apply(depth, VGA)[0].tobytes() == expected.tobytes()
+    disparity = DisparityQuantisation(580.0, 0.075, 1.0 / 8.0)
+    q = disparity.inverse_depth_step
+    levels = np.round(1.0 / (q * z))
+    expected = depth.copy()
+    with np.errstate(divide="ignore"):
+        expected[hit] = np.where(levels > 0, 1.0 / (q * levels), np.inf)
+    assert disparity.apply(depth, VGA)[0].tobytes() == expected.tobytes()
+
+
+def _incidence_cosine_by_definition(depth: np.ndarray, camera: PinholeCamera) -> np.ndarray:
+    """The (H, W, 3) form: back-projected points, one-sided tangents, ``np.cross``."""
+    z = np.asarray(depth, dtype=np.float64)
+    finite = np.isfinite(z)
+    points = np.where(finite, z, 0.0)[..., None] * camera.pixel_rays
+    points[~finite] = np.nan
+
+    def one_sided(axis: int) -> np.ndarray:
+        forward, backward = np.full_like(points, np.nan), np.full_like(points, np.nan)
+        change_f, change_b = np.full(z.shape, np.inf), np.full(z.shape, np.inf)
+        if z.shape[axis] > 1:
+            lo, hi = [slice(None)] * 2, [slice(None)] * 2
+            lo[axis], hi[axis] = slice(None, -1), slice(1, None)
+            step = points[tuple(hi)] - points[tuple(lo)]
+            with np.errstate(invalid="ignore"):
+                change = np.abs(z[tuple(hi)] - z[tuple(lo)])
+            change = np.where(np.isnan(change), np.inf, change)
+            forward[tuple(lo)], backward[tuple(hi)] = step, step
+            change_f[tuple(lo)], change_b[tuple(hi)] = change, change
+        return np.where((change_f <= change_b)[..., None], forward, backward)
+
+    normal = np.cross(one_sided(1), one_sided(0))
+    norm = np.linalg.norm(normal, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos = np.abs(np.einsum("hwi,hwi->hw", normal, camera.pixel_directions)) / norm
+    return np.where(finite & (norm > 0), cos, np.nan)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_incidence_cosine_per_coordinate_is_the_cross_product_form_bit_for_bit(seed):
+    depth = _blocky_scene(seed)
+    expected = _incidence_cosine_by_definition(depth, VGA)
+    assert np.isfinite(expected).sum() > 100_000
+    assert incidence_cosine(depth, VGA).tobytes() == expected.tobytes()
+    column, row = PinholeCamera(1, 5, 3.0, 3.0, 0.0, 2.0), PinholeCamera(7, 1, 3.0, 3.0, 3.0, 0.0)
+    for camera in (column, row):  # one pixel wide or tall: no neighbour on that axis
+        z = np.random.default_rng(seed).uniform(1.0, 2.0, camera.shape).astype(np.float32)
+        got = incidence_cosine(z, camera)
+        assert got.tobytes() == _incidence_cosine_by_definition(z, camera).tobytes()
