@@ -6,6 +6,7 @@ closed loop; ``vcnav accuracy`` and the pipeline job."""
 from __future__ import annotations
 
 import csv
+import logging
 from dataclasses import replace
 from pathlib import Path
 
@@ -287,6 +288,39 @@ def test_cli_accuracy_bad_input_is_one_line(tmp_path, capsys, args, message):
     code, _, err = run_cli(capsys, "accuracy", "fig08_single", *args, "--out", str(tmp_path))
     assert code == 2
     assert err.startswith(message) and err.count("\n") == 1
+
+
+def test_cli_accuracy_says_which_frames_of_a_recording_it_leaves_out(tmp_path, capsys, caplog):
+    """A recorded frame that cannot be read, or that has no pose, is not scored: the run
+    goes on, and says so on stderr, in ``accuracy.json`` (``warnings``) and in
+    ``report.md``, naming the frame, its file and its reason, or the flags that help."""
+    from vcnav_perception.camera.depth_io import write_depth_png
+
+    seq = tmp_path / "seq"
+    (seq / "depth").mkdir(parents=True)
+    wall = np.full((60, 80), 2.0, dtype=np.float32)  # a wall 2 m ahead, seen five times
+    for i in range(5):
+        write_depth_png(seq / "depth" / f"{i}.png", wall, 1000.0)
+    (seq / "depth" / "2.png").write_bytes((seq / "depth" / "2.png").read_bytes()[:80])
+    # four poses for five frames: the last frame has none
+    (seq / "pose.txt").write_text("".join(f"0 {0.01 * i} 0 0 0 0 1\n" for i in range(4)))
+    out = tmp_path / "acc"
+    with caplog.at_level(logging.WARNING, logger="vcnav"):
+        code, _, err = run_cli(
+            capsys, "accuracy", str(seq), "--intrinsics", "60,60,39.5,29.5", "--depth-scale",
+            "1000", "--cone-height", "1.5", "--boundaries", "12", "--out", str(out), "-q",
+        )  # fmt: skip
+    assert code == 0, err
+    err = caplog.text
+    assert sorted({r["frame"] for r in rows_of(out / "accuracy.csv")}) == ["0", "1", "3"]
+    unread = "1 of 5 frames cannot be read and are left out of the scores (frame 2 ("
+    unposed = "1 of 5 frames have no pose and are left out of the reference and the scores"
+    assert unread in err and "2.png): not an image OpenCV can decode" in err
+    assert unposed in err and "(frames 4)" in err and "--poses, --pose-tolerance" in err
+    warnings = yaml.safe_load((out / "accuracy.json").read_text())["warnings"]
+    assert len(warnings) == 2 and unread in warnings[0] and unposed in warnings[1]
+    report = (out / "report.md").read_text()
+    assert "3 frames, 3 rows" in report and f"**Left out:** {warnings[0]}." in report
 
 
 def test_cli_exact_reference_needs_a_scenario(tmp_path, capsys):

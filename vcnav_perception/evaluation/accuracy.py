@@ -283,6 +283,10 @@ class FrameSource:
         ``accuracy.json`` as ``sequence``; empty for a scenario.
     description : str
         The reader's one line (``SequenceSource.describe()``), for stderr.
+    warnings : list of str
+        What ``open`` found and left out (a recording's unreadable frames, its frames
+        without a pose), said on stderr when found and written to ``accuracy.json`` as
+        ``warnings``; filled anew by each call of ``open``.
     """
 
     name: str
@@ -291,6 +295,7 @@ class FrameSource:
     open: Callable[[], tuple[int, Iterator[Reference]]]
     details: Mapping[str, Any] = field(default_factory=dict)
     description: str = ""
+    warnings: list[str] = field(default_factory=list)
 
 
 def _check_every(every: int) -> int:
@@ -380,15 +385,54 @@ def sequence_source(
         items = list(frames)
         label, get = name or "frames", lambda: items
     settings = ScanSettings(cones=cones, clearance=clearance, unknown=unknown, sampling=sampling)
+    warnings: list[str] = []
 
     def open_() -> tuple[int, Iterator[Reference]]:
-        usable = [f for f in get() if f.valid and f.T_world_cam is not None]
+        frames = list(get())
+        usable = [f for f in frames if f.valid and f.T_world_cam is not None]
         if not usable:
             raise InputError("has no frame with both a depth image and a pose", file=label)
+        warnings[:] = left_out_warnings(frames, label)
+        for warning in warnings:
+            log.warning("%s", warning)
         refs = tsdf_references(usable, cones, clearance, config=tsdf, sampling=sampling)
         return len(usable), refs
 
-    return FrameSource(name or label, "tsdf", settings, open_, details, description)
+    return FrameSource(name or label, "tsdf", settings, open_, details, description, warnings)
+
+
+#: How many left-out frames a warning names.
+_NAMED = 5
+
+
+def left_out_warnings(frames: Sequence[DepthFrame], label: str) -> list[str]:
+    """What a TSDF sweep over ``frames`` (the sequence ``label``) leaves out, one sentence
+    per kind: the frames that could not be read (each with its reason; at most
+    :data:`_NAMED` named) and the valid frames without a pose (``--poses``,
+    ``--pose-tolerance`` help); empty when every frame is scored."""
+    total = len(frames)
+    unread = [f for f in frames if not f.valid]
+    unposed = [f for f in frames if f.valid and f.T_world_cam is None]
+    out = []
+    if unread:
+        named = "; ".join(
+            f"frame {f.index}" + (f" ({f.source})" if f.source else "") + f": {f.error}"
+            for f in unread[:_NAMED]
+        )
+        more = f"; and {len(unread) - _NAMED} more" if len(unread) > _NAMED else ""
+        out.append(
+            f"{label}: {len(unread)} of {total} frames cannot be read and are left out of the "
+            f"scores ({named}{more})"
+        )
+    if unposed:
+        indices = ", ".join(str(f.index) for f in unposed[:_NAMED])
+        more = ", ..." if len(unposed) > _NAMED else ""
+        out.append(
+            f"{label}: {len(unposed)} of {total} frames have no pose and are left out of the "
+            f"reference and the scores (frames {indices}{more}): the pose source does not "
+            "cover them (--poses, --pose-tolerance)"
+        )
+    return out
 
 
 # --------------------------------------------------------------------------- one row
@@ -558,7 +602,10 @@ def run_sweep(
                     bar.update(1)
         rows = list(log.rows)
     bar.close()
-    write_json(out / "accuracy.json", {**settings, "scene_depth": depths.summary()})
+    write_json(
+        out / "accuracy.json",
+        {**settings, "scene_depth": depths.summary(), "warnings": list(source.warnings)},
+    )
     if report:
         write_report(out)
     return rows
@@ -1005,10 +1052,16 @@ def write_report(out_dir: str | Path, *, title: str | None = None) -> Path:
             "covers each frame"
         )
         summary = summarise(rows)
+        settings = _read_settings(out)
+        left_out = settings.get("warnings")
         lines += [
             f"{frames} frames, {len(rows)} rows; reference: {reference}; clearance rho = "
             f"{rows[0]['clearance_m']} m.",
             "",
+        ]
+        if isinstance(left_out, list) and left_out:  # frames the sweep could not score
+            lines += ["**Left out:** " + " ".join(f"{w}." for w in map(str, left_out)), ""]
+        lines += [
             "Blocked is the positive class. False-free rate: of the boundaries the measured "
             "scan reports free, the share the reference finds blocked (counts summed over "
             "frames). Direction error and cone agreement: over the frames where the reference "
@@ -1025,7 +1078,7 @@ def write_report(out_dir: str | Path, *, title: str | None = None) -> Path:
             "",
             markdown_table(best_rows(summary), BEST_COLUMNS),
         ]
-        why = empty_rate_note(summary, _read_settings(out))
+        why = empty_rate_note(summary, settings)
         if why:
             lines += [why, ""]
         figure = plot_accuracy_vs_noise(summary, out / "accuracy_vs_noise.png")
