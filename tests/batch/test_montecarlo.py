@@ -226,6 +226,36 @@ def test_cli_montecarlo_writes_report_and_refuses_bad_input(tmp_path, capsys):
         assert code == 2 and field in err and len(err.strip().splitlines()) == 1, err
 
 
+@pytest.mark.parametrize("flag", ["--resume", None, "--overwrite"])
+def test_montecarlo_refuses_another_commands_folder_and_leaves_it_as_it_was(tmp_path, capsys, flag):
+    """A folder without ``run.json`` that holds another command's output (here ``vcnav
+    accuracy``'s) is not taken for a run: ``--resume`` finds nothing to resume in it, and
+    no mode writes over its ``report.md``; one line, exit 2, before any flight."""
+    out = tmp_path / "acc"
+    out.mkdir()
+    (out / "report.md").write_text("# Perception accuracy: mine\n")
+    (out / "accuracy.csv").write_text("source,frame\nmine,0\n")
+    argv = ["montecarlo", "--episodes", "1", "--planners", "wsg", "--perception", "spheres",
+            "--out", str(out), "-q", *([flag] if flag else [])]  # fmt: skip
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert f"{out}: holds no Monte Carlo run" in err and "choose another --out" in err
+    assert ("accuracy.csv" if flag == "--resume" else "report.md, which a run would") in err
+    assert sorted(p.name for p in out.iterdir()) == ["accuracy.csv", "report.md"]
+    assert (out / "report.md").read_text() == "# Perception accuracy: mine\n"
+
+
+def test_montecarlo_resume_into_an_empty_folder_starts_the_run(tmp_path, capsys):
+    out = tmp_path / "mc"
+    out.mkdir()
+    code = main(["montecarlo", "--episodes", "1", "--planners", "wsg", "--perception",
+                 "spheres", "--crowd", "1", "--crossers", "0", "--length", "8", "--out",
+                 str(out), "-q", "--resume"])  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    assert len(_keys(out)) == 1 and (out / "run.json").is_file()
+
+
 # ----------------------------------------------------------------------------- compare / run
 def _compare(capsys, out, *scenarios, extra=()):
     code = main(["compare", *scenarios, "--planners", "vcone,wsg", "--perception", "spheres",

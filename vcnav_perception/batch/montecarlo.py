@@ -79,6 +79,11 @@ log = logging.getLogger("vcnav")
 
 EPISODES = "episodes.jsonl"
 RUN_FILE = "run.json"
+#: The files a run writes beside ``episodes.jsonl`` and ``run.json``
+#: (:func:`~vcnav_perception.batch.montecarlo_report.write_report`'s): in a folder without a
+#: ``run.json`` they are another command's, and a run there is refused rather than write over
+#: them.
+REPORT_FILES = ("report.md", "stats.json", "success_by_knob.png", "min_clearance.png")
 
 
 # ----------------------------------------------------------------------------- overrides
@@ -480,6 +485,22 @@ def _prepare_folder(
             raise InputError(
                 f"holds {EPISODES} without {RUN_FILE}; choose another --out", file=folder.root
             )
+        # what is there is another command's output (accuracy, sequence, demo, ...)
+        entries = sorted(p.name for p in folder.root.iterdir())
+        if resume and entries:
+            shown_ = ", ".join(entries[:4]) + (", ..." if len(entries) > 4 else "")
+            raise InputError(
+                f"holds no Monte Carlo run to resume (no {RUN_FILE}) but another command's "
+                f"files ({shown_}); choose another --out",
+                file=folder.root,
+            )
+        theirs = [n for n in REPORT_FILES if n in entries]
+        if theirs:  # never written over
+            raise InputError(
+                f"holds no Monte Carlo run (no {RUN_FILE}) but {', '.join(theirs)}, which a "
+                "run would write over: another command's output; choose another --out",
+                file=folder.root,
+            )
         return
     previous = _read_run_file(run_file)
     if overwrite:
@@ -604,7 +625,7 @@ def run_montecarlo(
                 tasks.append(
                     EpisodeTask(i, episode_seed(seed, i), episode_name(seed, i), config, todo)
                 )
-        files = ["report.md", "stats.json"]
+        files = list(REPORT_FILES[:2])  # report.md, stats.json; the figures once drawn
         write_run_file(out, plan, episodes, files)
         bar = Progress(len(tasks), "montecarlo", mode=progress, unit="episode")
         try:
