@@ -285,6 +285,23 @@ def test_bad_flags_name_the_flag(tmp_path, capsys):
         assert code == 2 and flag in err and err.count("\n") == 1, (extra, err)
 
 
+def test_an_out_that_cannot_be_a_folder_names_the_flag(tmp_path, capsys):
+    """``vcnav sequence`` names ``--out`` (not the pipeline key ``out``) with the path, as
+    the other commands do."""
+    from vcnav_perception.cli.commands import main
+
+    folder = write_dir(tmp_path / "npy")
+    (tmp_path / "a_file").write_text("mine\n")
+    for out, message in (
+        (tmp_path / "a_file", f"{tmp_path / 'a_file'}: --out: is not a folder"),
+        (tmp_path / "a_file" / "sub", f"{tmp_path / 'a_file' / 'sub'}: --out: cannot create"),
+    ):
+        code = main(["sequence", str(folder), "--intrinsics", INTRINSICS, "--out", str(out)])
+        err = capsys.readouterr().err
+        assert code == 2 and message in err and err.count("\n") == 1, err
+    assert (tmp_path / "a_file").read_text() == "mine\n"
+
+
 def test_pose_file_errors_name_the_line(tmp_path):
     path = tmp_path / "groundtruth.txt"
     path.write_text("# t tx ty tz qx qy qz qw\n0 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 0\n")
@@ -295,6 +312,12 @@ def test_pose_file_errors_name_the_line(tmp_path):
         read_pose_file(path)
     path.write_text("2 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n")
     with pytest.raises(InputError, match=r"line 2: timestamp goes backwards"):
+        read_pose_file(path)
+    path.write_text("0 0 0 0 0 0 0 1\n1 0 nan 0 0 0 0 1\n")  # as many numbers, one NaN
+    with pytest.raises(InputError, match=r"line 2: value 3 is 'nan', not a finite number"):
+        read_pose_file(path)
+    path.write_text("0 0 0 0 0 0 1\n0 0 0 0 0 -inf 1\n")
+    with pytest.raises(InputError, match=r"line 2: value 6 is '-inf', not a finite number"):
         read_pose_file(path)
 
 

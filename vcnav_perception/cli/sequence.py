@@ -164,11 +164,12 @@ def _add_sequence_options(p: argparse.ArgumentParser, *, outputs: bool = True) -
 
 def _flag_error(exc: InputError) -> InputError:
     """A sequence job's error with its key turned into the flag (``depth_scale`` ->
-    ``--depth-scale``); errors about a file are left as they are."""
-    if exc.file is not None or exc.field is None:
+    ``--depth-scale``), also where it names a file (``DIR: out: cannot create folder`` ->
+    ``DIR: --out: ...``); a file's own fields (``line 3``) are left as they are."""
+    if exc.field is None or (exc.file is not None and exc.field not in JOB_KEYS):
         return exc
     flag = _SEQUENCE_FLAGS.get(exc.field, "--" + exc.field.replace("_", "-"))
-    return InputError(exc.reason, field=flag)
+    return InputError(exc.reason, file=exc.file, field=flag)
 
 
 def _sequence_job(args: argparse.Namespace, **fixed: Any) -> Any:

@@ -576,7 +576,15 @@ def read_pose_file(path: str | Path) -> PoseTrack | PoseList:
         except ValueError:
             values = np.zeros(0)
         width = rows[0][1].size if rows else values.size
-        if values.size not in (7, 8) or values.size != width or not np.all(np.isfinite(values)):
+        if values.size in (7, 8) and values.size == width and not np.all(np.isfinite(values)):
+            column = int(np.flatnonzero(~np.isfinite(values))[0])
+            raise InputError(
+                f"value {column + 1} is {text.replace(',', ' ').split()[column][:20]!r}, not a "
+                f"finite number, in {text[:60]!r}",
+                file=p,
+                field=f"line {number}",
+            )
+        if values.size not in (7, 8) or values.size != width:
             expected = "8 numbers (t tx ty tz qx qy qz qw) or 7 (tx ty tz qx qy qz qw)"
             if rows:
                 expected = f"{width} numbers like the lines before"
