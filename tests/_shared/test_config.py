@@ -167,6 +167,9 @@ def test_file_size_and_kind(tmp_path):
         read_yaml(tmp_path / "bin.yaml")
     with pytest.raises(InputError, match="top level: must be a mapping of keys, got list"):
         _read(tmp_path, "- 1\n")
+    for empty in ("", "# only a comment\n\n", "~\n"):  # was "got NoneType"
+        with pytest.raises(InputError, match="top level: is empty: a mapping of keys is needed"):
+            _read(tmp_path, empty)
 
 
 # ------------------------------------------------------------------------- messages

@@ -238,6 +238,8 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
             f"refused: {problem}" if isinstance(exc, _Refused) else f"not valid YAML ({problem})"
         )
         raise InputError(message, file=path, field=where) from exc
+    if data is None:  # nothing but blank lines and comments, or a lone null
+        raise InputError("is empty: a mapping of keys is needed", file=path, field="top level")
     if not isinstance(data, dict):
         raise InputError(
             f"must be a mapping of keys, got {type(data).__name__}", file=path, field="top level"
