@@ -220,6 +220,27 @@ def test_unreadable_frames_are_invalid_and_processing_goes_on(tmp_path):
     assert "one channel" in reasons[6] and "colour" in reasons[6]
 
 
+def test_a_sequence_none_of_whose_first_frames_decodes_names_the_file(tmp_path, capsys):
+    """One colour image given as the sequence is an error naming that file; a folder of
+    them names the folder, the first file and its reason, with a colon between."""
+    from vcnav_perception.cli.commands import main
+
+    colour = np.zeros((*CAM.shape, 3), dtype=np.uint8)
+    (tmp_path / "rgb").mkdir()
+    for i in range(2):
+        cv2.imwrite(str(tmp_path / "rgb" / f"{i}.png"), colour)
+    argv = ["sequence", "--intrinsics", INTRINSICS, "--depth-scale", "1000", "-q"]
+    one = tmp_path / "rgb" / "0.png"
+    code = main([*argv, str(one), "--out", str(tmp_path / "o1")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert f"error: {one}: cannot be read: depth image must have one channel" in err
+    code = main([*argv, str(tmp_path / "rgb"), "--format", "dir", "--out", str(tmp_path / "o2")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert f"{tmp_path / 'rgb'}: none of the first 2 depth images could be read (0.png: " in err
+
+
 def test_a_listed_frame_that_is_not_a_file_is_invalid_saying_so(tmp_path):
     """A frame a listing names that is a FIFO or a folder is not "not found"; a FIFO is
     never opened (reading it would wait for a writer for ever)."""

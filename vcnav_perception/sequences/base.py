@@ -769,10 +769,12 @@ def nominal_camera(
                 cameras.fixed_by = path.name
             return cameras.for_shape(shape)
         except Exception as exc:  # as FrameEntry.read: a bad file is a reason, not a crash
-            reasons.append(f"{path.name} {frame_reason(exc)}")
+            reasons.append(frame_reason(exc))
+    if len(first_files) == 1:  # one file given: its own error
+        raise InputError(f"cannot be read: {reasons[0]}", file=first_files[0])
     raise InputError(
         f"none of the first {len(reasons)} {what} could be read"
-        + (f" ({reasons[0]})" if reasons else ""),
+        + (f" ({first_files[0].name}: {reasons[0]})" if reasons else ""),
         file=first_files[0].parent if first_files else None,
     )
 
