@@ -6,7 +6,9 @@ closed loop; ``vcnav accuracy`` and the pipeline job."""
 from __future__ import annotations
 
 import csv
+import json
 import logging
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -143,6 +145,18 @@ def test_resume_refuses_other_settings(full_run, tmp_path):
         match=r"accuracy.json: seed: differs from the run being resumed \(was 4, now 5\)",
     ):
         run_sweep(source(), replace(SWEEP, seed=5), out, resume=True)
+    settings = json.loads((out / "accuracy.json").read_text())
+    height = settings["cones"]["height_m"]
+    settings["cones"]["height_m"] = height + 1.0  # as if run with another --cone-height
+    (out / "accuracy.json").write_text(json.dumps(settings))
+    with pytest.raises(  # the cone entry that differs, not a cut-off dump of both cones
+        InputError,
+        match=re.escape(
+            f"accuracy.json: height_m: differs from the run being resumed (was {height + 1.0!r}, "
+            f"now {height!r})"
+        ),
+    ):
+        run_sweep(source(), SWEEP, out, resume=True)
 
 
 def test_same_seed_same_rows_other_seed_other_noise(full_run, tmp_path):

@@ -519,7 +519,7 @@ def _check_settings(path: Path, settings: dict[str, Any], resume: bool) -> None:
     if resume and path.is_file():
         before = read_json(path, what="settings file")
         check_resumed(
-            before, settings, file=path,
+            before, settings, file=path, sections=("cones",),  # name the cone entry that differs
             hint="resume with the same settings or use another output directory",
         )  # fmt: skip
     write_json(path, settings)
