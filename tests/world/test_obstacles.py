@@ -170,6 +170,22 @@ def test_third_party_meshes_load(name, watertight):
     )
 
 
+@pytest.mark.parametrize("suffix", [".ply", ".obj", ".glb"])
+def test_a_truncated_mesh_file_is_refused_saying_so(tmp_path, suffix):
+    """A mesh file cut short is an error naming the file and what is likely wrong with it,
+    with trimesh's own reason after it (on its own, "PLY is unexpected length!" or "could
+    not be read to its end" names no file and no cause)."""
+    whole, cut = tmp_path / f"whole{suffix}", tmp_path / f"cut{suffix}"
+    trimesh.creation.icosphere(subdivisions=3).export(whole)
+    data = whole.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(InputError) as refused:
+        load_mesh(cut)
+    message = str(refused.value)
+    assert message.startswith(f"{cut}: cannot read mesh: truncated, corrupt or not a {suffix}")
+    assert "(trimesh: ValueError: " in message
+
+
 def test_multi_part_scene_is_merged_into_one_mesh(tmp_path):
     left = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
     right = trimesh.creation.box(extents=(1.0, 1.0, 1.0))

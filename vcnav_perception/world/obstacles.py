@@ -101,7 +101,12 @@ def load_mesh(path: str | Path) -> trimesh.Trimesh:
         # unprocessed first: trimesh's processing silently drops faces on NaN/inf vertices
         loaded = trimesh.load(path, force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for bad files
-        raise InputError(f"cannot read mesh ({type(exc).__name__}: {exc})", file=path) from exc
+        kind = path.suffix or "mesh"
+        raise InputError(
+            f"cannot read mesh: truncated, corrupt or not a {kind} file "
+            f"(trimesh: {type(exc).__name__}: {exc})",
+            file=path,
+        ) from exc
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise InputError(
             f"no triangles read: empty, or not a {path.suffix or 'mesh'} file", file=path
