@@ -323,6 +323,28 @@ def test_an_out_that_cannot_be_a_folder_names_the_flag(tmp_path, capsys):
     assert (tmp_path / "a_file").read_text() == "mine\n"
 
 
+def test_a_fresh_run_does_not_replace_another_commands_summary(tmp_path, capsys):
+    """``--out`` a folder that ``vcnav simulate`` wrote (a ``summary.json``, no
+    ``frames.csv``): refused naming the folder, also with ``--resume`` (nothing to resume),
+    the summary left as it was; ``--overwrite`` replaces it."""
+    from vcnav_perception.cli.commands import main
+
+    folder = write_dir(tmp_path / "npy")
+    out = tmp_path / "flight"
+    out.mkdir()
+    (out / "summary.json").write_text('{"outcome": "reached"}\n')
+    argv = ["sequence", str(folder), "--intrinsics", INTRINSICS, "--no-plots", "-q"]
+    for extra in ([], ["--resume"]):
+        code = main([*argv, "--out", str(out), *extra])
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1, err
+        assert f"{out}: holds another command's summary.json" in err and "--overwrite" in err
+        assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
+        assert (out / "summary.json").read_text() == '{"outcome": "reached"}\n'
+    assert main([*argv, "--out", str(out), "--overwrite"]) == 0, capsys.readouterr().err
+    assert "modes" in json.loads((out / "summary.json").read_text())
+
+
 def test_pose_file_errors_name_the_line(tmp_path):
     path = tmp_path / "groundtruth.txt"
     path.write_text("# t tx ty tz qx qy qz qw\n0 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 0\n")

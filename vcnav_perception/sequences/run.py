@@ -611,6 +611,13 @@ def run_sequence(
             "holds an earlier run: --resume continues it, --overwrite starts again",
             file=csv_path,
         )
+    elif not overwrite and not csv_path.is_file() and os.path.lexists(folder.path("summary.json")):
+        # no frames.csv: not a sequence run's (vcnav simulate's, say), so not ours to replace
+        raise InputError(
+            "holds another command's summary.json (no frames.csv of a sequence run), which this "
+            "run would replace: choose another --out, or --overwrite to replace it",
+            file=out_dir,
+        )
     else:
         # an earlier run's files, each checked inside the folder (a link is removed, never
         # followed); overlays only by the names this command gives them
