@@ -337,6 +337,23 @@ def test_cli_accuracy_says_which_frames_of_a_recording_it_leaves_out(tmp_path, c
     assert "3 frames, 3 rows" in report and f"**Left out:** {warnings[0]}." in report
 
 
+def test_cli_accuracy_on_a_recording_without_poses_names_the_flag(tmp_path, capsys):
+    from vcnav_perception.camera.depth_io import write_depth_png
+
+    seq = tmp_path / "seq"
+    seq.mkdir()
+    for i in range(2):
+        write_depth_png(seq / f"{i}.png", np.full((60, 80), 2.0, dtype=np.float32), 1000.0)
+    code, _, err = run_cli(
+        capsys, "accuracy", str(seq), "--intrinsics", "60,60,39.5,29.5", "--depth-scale",
+        "1000", "--out", str(tmp_path / "acc"), "-q",
+    )  # fmt: skip
+    errors = [line for line in err.splitlines() if line.startswith("vcnav: error: ")]
+    assert code == 2 and len(errors) == 1 and "Traceback" not in err, err
+    assert f"{seq}: has no frame with both a depth image and a pose" in errors[0]
+    assert "(--poses FILE, --pose-tolerance)" in err
+
+
 def test_cli_exact_reference_needs_a_scenario(tmp_path, capsys):
     (tmp_path / "seq").mkdir()
     code, _, err = run_cli(capsys, "accuracy", str(tmp_path / "seq"), "--reference", "exact")

@@ -391,7 +391,11 @@ def sequence_source(
         frames = list(get())
         usable = [f for f in frames if f.valid and f.T_world_cam is not None]
         if not usable:
-            raise InputError("has no frame with both a depth image and a pose", file=label)
+            raise InputError(
+                "has no frame with both a depth image and a pose: the TSDF reference is fused "
+                "from posed frames (--poses FILE, --pose-tolerance)",
+                file=label,
+            )
         warnings[:] = left_out_warnings(frames, label)
         for warning in warnings:
             log.warning("%s", warning)
