@@ -919,3 +919,15 @@ def test_the_formats_are_a_table_of_readers():
     assert SEQUENCE_FORMATS == tuple(READERS) == ("tum", "7scenes", "redwood", "dir", "rosbag")
     assert sorted(DETECTION_ORDER) == sorted(READERS) and DETECTION_ORDER[-1] == "dir"
     assert all(callable(r.detect) and callable(r.open) and r.layout for r in READERS.values())
+
+
+def test_sequence_job_heading_error_names_the_words_and_the_numbers() -> None:
+    from vcnav_perception.sequences.job import sequence_job
+    from vcnav_perception.sequences.process import HEADINGS
+
+    with pytest.raises(InputError) as err:
+        sequence_job({"path": ".", "heading": "sideways"})
+    assert err.value.field == "heading"
+    words = " or ".join(repr(h) for h in HEADINGS)
+    assert err.value.reason == f"must be {words} or 3 comma-separated numbers, got 'sideways'"
+    assert sequence_job({"path": ".", "heading": "0,0,1"}).config.heading == (0.0, 0.0, 1.0)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -117,7 +117,7 @@ def _flag(values: Mapping[str, Any], key: str, default: bool = False) -> bool:
 
 
 def _numbers(
-    values: Mapping[str, Any], key: str, size: int | None = None
+    values: Mapping[str, Any], key: str, size: int | None = None, *, words: Sequence[str] = ()
 ) -> tuple[float, ...] | None:
     value = values.get(key)
     if value is None:
@@ -129,6 +129,8 @@ def _numbers(
         out = ()
     if not out or (size is not None and len(out) != size) or not all(map(math.isfinite, out)):
         what = f"{size} comma-separated numbers" if size else "comma-separated numbers"
+        if words:
+            what = f"{' or '.join(map(repr, words))} or {what}"
         raise InputError(f"must be {what}, got {value!r}", field=key)
     return out
 
@@ -219,7 +221,9 @@ def sequence_job(values: Mapping[str, Any], *, base_dir: Path | None = None) -> 
             settings[key] = _number(values, key)
     heading = values.get("heading")
     if heading is not None:
-        settings["heading"] = heading if heading in HEADINGS else _numbers(values, "heading", 3)
+        settings["heading"] = (
+            heading if heading in HEADINGS else _numbers(values, "heading", 3, words=HEADINGS)
+        )
     if values.get("goal") is not None:
         settings["goal"] = _numbers(values, "goal", 3)
     config = SequenceConfig(cones=cones, **settings)
