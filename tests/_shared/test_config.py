@@ -56,6 +56,13 @@ def test_yaml_11_numbers_and_booleans_are_text_and_refused_with_a_hint(tmp_path,
         f.boolean("x")
 
 
+@pytest.mark.parametrize("text", ["'640'", '"017"', "'yes'"])
+def test_a_quoted_value_is_text_in_both_yaml_versions_so_no_yaml_11_note(tmp_path, text):
+    message = _number_error(tmp_path, text)
+    assert message == f"c.yaml: x: must be a number, got {text[1:-1]!r}"
+    assert _read(tmp_path, f"x: {text}\n")["x"] == text[1:-1]
+
+
 def test_octal_hex_and_binary_forms_are_not_numbers(tmp_path):
     for text in ("0o17", "0b101", "0x1F"):
         assert "must be a number" in _number_error(tmp_path, text)

@@ -60,6 +60,13 @@ class _Refused(yaml.MarkedYAMLError):
         super().__init__(problem=problem, problem_mark=mark)
 
 
+class _QuotedText(str):
+    """A quoted YAML scalar (``'640'``, ``"yes"``): text in every YAML version, so no
+    :func:`yaml11_hint` applies to it."""
+
+    __slots__ = ()
+
+
 class _Loader(_BaseLoader):
     """Safe loading with the YAML 1.2 core schema (decimal numbers), no duplicate keys, only
     the core tags, and no lone surrogates in text."""
@@ -72,6 +79,10 @@ class _Loader(_BaseLoader):
         if isinstance(value, str) and _SURROGATE.search(value):
             raise _Refused("text holds a lone surrogate (not a Unicode character)", node.start_mark)
         return value
+
+    def construct_text(self, node: Any) -> str:
+        text = self.construct_scalar(node)
+        return _QuotedText(text) if node.style in ("'", '"') else text
 
     def flatten_mapping(self, node: Any) -> None:
         """No merge keys (``<<``): they are YAML 1.1 only."""
@@ -141,7 +152,7 @@ for _name, _construct in (
     ("bool", _Loader.construct_bool),
     ("int", _Loader.construct_int),
     ("float", _Loader.construct_float),
-    ("str", yaml.SafeLoader.construct_yaml_str),
+    ("str", _Loader.construct_text),
     ("seq", yaml.SafeLoader.construct_yaml_seq),
     ("map", yaml.SafeLoader.construct_yaml_map),
     (None, _Loader.construct_unsupported),
@@ -250,8 +261,9 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
 def yaml11_hint(value: Any) -> str:
     """For text that YAML 1.1 (PyYAML's default, many other tools) reads as a number or a
     boolean: a note saying so, else ``""``. Used in the messages of number and boolean
-    fields, where ``017``, ``0_1``, ``0x1`` or ``yes`` arrive as text."""
-    if not isinstance(value, str) or len(value) > 40:
+    fields, where ``017``, ``0_1``, ``0x1`` or ``yes`` arrive as text (a quoted value is text
+    in YAML 1.1 too: no note)."""
+    if not isinstance(value, str) or isinstance(value, _QuotedText) or len(value) > 40:
         return ""
     tag = yaml.resolver.Resolver().resolve(yaml.ScalarNode, value, (True, False))
     if tag not in (_TAG + "int", _TAG + "float", _TAG + "bool"):
