@@ -834,3 +834,25 @@ def test_simulate_writes_video_and_rerun_recording(tmp_path, capsys):
     )  # fmt: skip
     assert code == 0, err
     assert (tmp_path / "s" / "s.rrd").stat().st_size > 1000 and "s.rrd" in out
+
+
+def test_ctrl_c_says_where_the_finished_work_is_and_that_resume_continues(
+    tmp_path, monkeypatch, capsys
+):
+    import vcnav_perception.cli.montecarlo as montecarlo_cli
+    import vcnav_perception.cli.simulate as simulate_cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(montecarlo_cli, "_cmd_montecarlo", interrupted)
+    monkeypatch.setattr(simulate_cli, "_cmd_simulate", interrupted)
+    out = tmp_path / "mc"
+    assert main(["montecarlo", "--episodes", "2", "--out", str(out)]) == 130
+    assert capsys.readouterr().err.strip() == (
+        f"vcnav: interrupted; what finished is kept in {out}: the same command with "
+        "--resume continues"
+    )
+    # a command without --resume says only that it was interrupted
+    assert main(["simulate", "fig08_single", "--out", str(tmp_path / "s")]) == 130
+    assert capsys.readouterr().err.strip() == "vcnav: interrupted"

@@ -90,8 +90,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"vcnav: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("vcnav: interrupted", file=sys.stderr)
+        print("vcnav: interrupted" + _kept(args), file=sys.stderr)
         return 130
+
+
+def _kept(args: argparse.Namespace) -> str:
+    """After Ctrl-C: where a command that resumes keeps what it finished, and how to go on."""
+    out = getattr(args, "out", None)
+    if not hasattr(args, "resume") or out is None:
+        return ""
+    return f"; what finished is kept in {out}: the same command with --resume continues"
 
 
 if __name__ == "__main__":  # pragma: no cover
