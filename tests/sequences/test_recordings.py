@@ -457,3 +457,22 @@ def test_untimed_datasets_refuse_a_timed_pose_file_naming_it(
     listed.write_text("0 0 0 0 0 0 1\n1 0 0 0 0 0 1\n")
     source = open_sequence(folder, poses=listed)
     assert source.repairs.checked == 2
+
+
+def test_a_principal_point_outside_the_image_is_warned_naming_intrinsics(tmp_path, capsys, caplog):
+    from sequence_files import CAM, write_dir
+
+    from vcnav_perception.camera.pinhole import principal_point_note
+
+    assert principal_point_note(CAM) is None
+    folder = write_dir(tmp_path / "d")
+    swapped = f"{CAM.fx},{CAM.fy},{10 * CAM.width},{CAM.cy}"  # cx far right of the image
+    code, _, err = run_cli(
+        capsys, "sequence", str(folder), "--intrinsics", swapped, "--out",
+        str(tmp_path / "seq"), "-q", "--no-plots",
+    )  # fmt: skip
+    assert code == 0, err
+    summary = json.loads((tmp_path / "seq" / "summary.json").read_text())
+    (note,) = [w for w in summary["warnings"] if "principal point" in w]
+    assert f"({10 * CAM.width:g}, {CAM.cy:g}) lies outside the {CAM.width}x{CAM.height}" in note
+    assert "--intrinsics" in note and note in caplog.messages

@@ -36,6 +36,7 @@ __all__ = [
     "PinholeCamera",
     "camera_pose",
     "check_image_size",
+    "principal_point_note",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -63,6 +64,21 @@ def check_image_size(image: Any) -> None:
         if int(value) != value or value < 1:
             raise InputError(f"must be a positive integer, got {value}", field=name)
         object.__setattr__(image, name, int(value))
+
+
+def principal_point_note(camera: PinholeCamera) -> str | None:
+    """A warning when the principal point ``(cx, cy)`` lies outside the image (``0 <= cx
+    <= W``, ``0 <= cy <= H``), which a real depth camera's never does: the intrinsics are
+    likely in the wrong order or for another image size; else ``None``."""
+    inside_x = 0.0 <= camera.cx <= camera.width
+    inside_y = 0.0 <= camera.cy <= camera.height
+    if inside_x and inside_y:
+        return None
+    return (
+        f"the principal point (cx, cy) = ({camera.cx:g}, {camera.cy:g}) lies outside the "
+        f"{camera.width}x{camera.height} image: the intrinsics are likely in the wrong order "
+        "or for another image size (--intrinsics fx,fy,cx,cy)"
+    )
 
 
 @dataclass(frozen=True, eq=False)

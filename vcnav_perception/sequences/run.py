@@ -80,6 +80,7 @@ from .._shared.resumed import check_resumed
 from .._shared.textfiles import decode_text, read_json
 from .._shared.timing import timing_ms
 from ..camera.frames import DepthFrame
+from ..camera.pinhole import principal_point_note
 from ..output.outputs import csv_cells, write_json
 from ..output.overlay import VideoWriter, frame_overlay
 from ..output.rerun_log import RerunRecorder
@@ -878,7 +879,7 @@ def _finish(
     counts = {m: modes.get(m, 0) for m in ("avoidance", "destination", "fallback", "invalid")}
     scene_depth = depths.summary()
     note = cone_height_note(counts, config.cones.height, scene_depth)
-    warnings = [] if note is None else [note]
+    warnings = [w for w in (note, principal_point_note(camera)) if w is not None]
     posed = sum(1 for r in rows if r["cam_x"])
     if 0 < posed < len(rows):  # a pose source that covers only part of the sequence
         warnings.append(
