@@ -220,6 +220,27 @@ def test_unreadable_frames_are_invalid_and_processing_goes_on(tmp_path):
     assert "one channel" in reasons[6] and "colour" in reasons[6]
 
 
+def test_a_sequence_none_of_whose_first_frames_decodes_names_the_file(tmp_path, capsys):
+    """One colour image given as the sequence is an error naming that file; a folder of
+    them names the folder, the first file and its reason, with a colon between."""
+    from vcnav_perception.cli.commands import main
+
+    colour = np.zeros((*CAM.shape, 3), dtype=np.uint8)
+    (tmp_path / "rgb").mkdir()
+    for i in range(2):
+        cv2.imwrite(str(tmp_path / "rgb" / f"{i}.png"), colour)
+    argv = ["sequence", "--intrinsics", INTRINSICS, "--depth-scale", "1000", "-q"]
+    one = tmp_path / "rgb" / "0.png"
+    code = main([*argv, str(one), "--out", str(tmp_path / "o1")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert f"error: {one}: cannot be read: depth image must have one channel" in err
+    code = main([*argv, str(tmp_path / "rgb"), "--format", "dir", "--out", str(tmp_path / "o2")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert f"{tmp_path / 'rgb'}: none of the first 2 depth images could be read (0.png: " in err
+
+
 def test_a_listed_frame_that_is_not_a_file_is_invalid_saying_so(tmp_path):
     """A frame a listing names that is a FIFO or a folder is not "not found"; a FIFO is
     never opened (reading it would wait for a writer for ever)."""
@@ -285,6 +306,45 @@ def test_bad_flags_name_the_flag(tmp_path, capsys):
         assert code == 2 and flag in err and err.count("\n") == 1, (extra, err)
 
 
+def test_an_out_that_cannot_be_a_folder_names_the_flag(tmp_path, capsys):
+    """``vcnav sequence`` names ``--out`` (not the pipeline key ``out``) with the path, as
+    the other commands do."""
+    from vcnav_perception.cli.commands import main
+
+    folder = write_dir(tmp_path / "npy")
+    (tmp_path / "a_file").write_text("mine\n")
+    for out, message in (
+        (tmp_path / "a_file", f"{tmp_path / 'a_file'}: --out: is not a folder"),
+        (tmp_path / "a_file" / "sub", f"{tmp_path / 'a_file' / 'sub'}: --out: cannot create"),
+    ):
+        code = main(["sequence", str(folder), "--intrinsics", INTRINSICS, "--out", str(out)])
+        err = capsys.readouterr().err
+        assert code == 2 and message in err and err.count("\n") == 1, err
+    assert (tmp_path / "a_file").read_text() == "mine\n"
+
+
+def test_a_fresh_run_does_not_replace_another_commands_summary(tmp_path, capsys):
+    """``--out`` a folder that ``vcnav simulate`` wrote (a ``summary.json``, no
+    ``frames.csv``): refused naming the folder, also with ``--resume`` (nothing to resume),
+    the summary left as it was; ``--overwrite`` replaces it."""
+    from vcnav_perception.cli.commands import main
+
+    folder = write_dir(tmp_path / "npy")
+    out = tmp_path / "flight"
+    out.mkdir()
+    (out / "summary.json").write_text('{"outcome": "reached"}\n')
+    argv = ["sequence", str(folder), "--intrinsics", INTRINSICS, "--no-plots", "-q"]
+    for extra in ([], ["--resume"]):
+        code = main([*argv, "--out", str(out), *extra])
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1, err
+        assert f"{out}: holds another command's summary.json" in err and "--overwrite" in err
+        assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
+        assert (out / "summary.json").read_text() == '{"outcome": "reached"}\n'
+    assert main([*argv, "--out", str(out), "--overwrite"]) == 0, capsys.readouterr().err
+    assert "modes" in json.loads((out / "summary.json").read_text())
+
+
 def test_pose_file_errors_name_the_line(tmp_path):
     path = tmp_path / "groundtruth.txt"
     path.write_text("# t tx ty tz qx qy qz qw\n0 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 0\n")
@@ -295,6 +355,12 @@ def test_pose_file_errors_name_the_line(tmp_path):
         read_pose_file(path)
     path.write_text("2 0 0 0 0 0 0 1\n1 0 0 0 0 0 0 1\n")
     with pytest.raises(InputError, match=r"line 2: timestamp goes backwards"):
+        read_pose_file(path)
+    path.write_text("0 0 0 0 0 0 0 1\n1 0 nan 0 0 0 0 1\n")  # as many numbers, one NaN
+    with pytest.raises(InputError, match=r"line 2: value 3 is 'nan', not a finite number"):
+        read_pose_file(path)
+    path.write_text("0 0 0 0 0 0 1\n0 0 0 0 0 -inf 1\n")
+    with pytest.raises(InputError, match=r"line 2: value 6 is '-inf', not a finite number"):
         read_pose_file(path)
 
 
@@ -853,3 +919,15 @@ def test_the_formats_are_a_table_of_readers():
     assert SEQUENCE_FORMATS == tuple(READERS) == ("tum", "7scenes", "redwood", "dir", "rosbag")
     assert sorted(DETECTION_ORDER) == sorted(READERS) and DETECTION_ORDER[-1] == "dir"
     assert all(callable(r.detect) and callable(r.open) and r.layout for r in READERS.values())
+
+
+def test_sequence_job_heading_error_names_the_words_and_the_numbers() -> None:
+    from vcnav_perception.sequences.job import sequence_job
+    from vcnav_perception.sequences.process import HEADINGS
+
+    with pytest.raises(InputError) as err:
+        sequence_job({"path": ".", "heading": "sideways"})
+    assert err.value.field == "heading"
+    words = " or ".join(repr(h) for h in HEADINGS)
+    assert err.value.reason == f"must be {words} or 3 comma-separated numbers, got 'sideways'"
+    assert sequence_job({"path": ".", "heading": "0,0,1"}).config.heading == (0.0, 0.0, 1.0)

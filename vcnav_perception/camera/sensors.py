@@ -106,6 +106,7 @@ or ``TYPE:VALUE`` with a model's main parameter: ``dropout:0.05``, ``resolution:
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
@@ -369,8 +370,17 @@ class AxialNoise(SensorModel):
         hit = np.isfinite(depth)
         if self.scale > 0 and hit.any():
             z = depth[hit].astype(np.float64)
-            noisy = z + rng.standard_normal(z.size) * self.sigma(z)
-            depth[hit] = np.where(noisy > 0, noisy, np.nan)
+            # z + N(0, 1) sigma(z), sigma = scale (a + b z z), in place (the same roundings:
+            # each product and sum is commutative)
+            sigma = self.b * z
+            sigma *= z
+            sigma += self.a
+            sigma *= self.scale
+            noisy = rng.standard_normal(z.size)
+            noisy *= sigma
+            noisy += z
+            noisy[noisy <= 0] = np.nan  # never NaN before: z and sigma are finite
+            depth[hit] = noisy
         return depth, camera
 
 
@@ -389,8 +399,12 @@ class Quantisation(SensorModel):
         self, depth: DepthImage, camera: PinholeCamera, rng: np.random.Generator
     ) -> tuple[DepthImage, PinholeCamera]:
         hit = np.isfinite(depth)
-        q = self.step * np.round(depth[hit].astype(np.float64) / self.step)
-        depth[hit] = np.where(q > 0, q, np.nan)
+        q = depth[hit].astype(np.float64)
+        q /= self.step  # step round(z / step), in place
+        np.round(q, out=q)
+        q *= self.step
+        q[q <= 0] = np.nan  # z finite: q is never NaN before
+        depth[hit] = q
         return depth, camera
 
 
@@ -427,9 +441,14 @@ class DisparityQuantisation(SensorModel):
     ) -> tuple[DepthImage, PinholeCamera]:
         hit = np.isfinite(depth)
         q = self.inverse_depth_step
-        levels = np.round(1.0 / (q * depth[hit].astype(np.float64)))
+        levels = depth[hit].astype(np.float64)
+        levels *= q  # round(1 / (q z)), in place
+        np.divide(1.0, levels, out=levels)
+        np.round(levels, out=levels)
+        levels *= q  # 1 / (q level); level 0 (never negative): 1 / 0 = inf, no return
         with np.errstate(divide="ignore"):
-            depth[hit] = np.where(levels > 0, 1.0 / (q * levels), np.inf)
+            np.divide(1.0, levels, out=levels)
+        depth[hit] = levels
         return depth, camera
 
 
@@ -488,35 +507,50 @@ class RangeLimits(SensorModel):
         return depth, camera
 
 
-def _one_sided(points: FloatArray, z: FloatArray, axis: int) -> FloatArray:
-    """Tangent along one image axis (1: columns, 0: rows) : (H, W, 3), the difference to the
-    next or the previous pixel, whichever changes the depth less; NaN where neither
-    neighbour has a finite depth."""
-    forward = np.full_like(points, np.nan)
-    backward = np.full_like(points, np.nan)
-    change_f = np.full(z.shape, np.inf)
-    change_b = np.full(z.shape, np.inf)
-    if z.shape[axis] > 1:
-        lo, hi = [slice(None)] * 2, [slice(None)] * 2
-        lo[axis], hi[axis] = slice(None, -1), slice(1, None)
-        first, second = tuple(lo), tuple(hi)
-        step = points[second] - points[first]
-        with np.errstate(invalid="ignore"):  # inf - inf: no usable neighbour
-            change = np.abs(z[second] - z[first])
-        change = np.where(np.isnan(change), np.inf, change)
-        forward[first], backward[second] = step, step
-        change_f[first], change_b[second] = change, change
-    return np.where((change_f <= change_b)[..., None], forward, backward)
+def _one_sided(
+    points: tuple[FloatArray, FloatArray, FloatArray], z: FloatArray, axis: int
+) -> list[FloatArray]:
+    """Tangent along one image axis (1: columns, 0: rows), one (H, W) array per coordinate of
+    the back-projected ``points``: the difference to the next or the previous pixel,
+    whichever changes the depth less; NaN where neither neighbour has a finite depth."""
+    n = z.shape[axis]
+    lo, hi = [slice(None)] * 2, [slice(None)] * 2
+    lo[axis], hi[axis] = slice(None, n - 1), slice(1, None)
+    first, second = tuple(lo), tuple(hi)
+    with np.errstate(invalid="ignore"):  # inf - inf: no usable neighbour
+        change = np.abs(z[second] - z[first])
+    change[np.isnan(change)] = np.inf
+    change_f = np.full(z.shape, np.inf)  # to the next pixel
+    change_b = np.full(z.shape, np.inf)  # to the previous one
+    change_f[first], change_b[second] = change, change
+    forward = change_f <= change_b
+    tangent = []
+    for p in points:
+        step = np.full(z.shape, np.nan)
+        np.subtract(p[second], p[first], out=step[first])  # forward differences
+        backward = np.full(z.shape, np.nan)
+        backward[second] = step[first]
+        np.copyto(step, backward, where=~forward)
+        tangent.append(step)
+    return tangent
 
 
 def incidence_cosine(depth: ArrayLike, camera: PinholeCamera) -> FloatArray:
     """``|cos|`` of the angle between each pixel ray and the surface normal estimated from
-    the depth image (see :class:`GrazingIncidence`) : (H, W) float, NaN where unknown."""
+    the depth image (see :class:`GrazingIncidence`) : (H, W) float, NaN where unknown.
+
+    Per coordinate on (H, W) images (the same elementwise operations, in the same order, as
+    on the (H, W, 3) points and ``np.cross``)."""
     z = np.asarray(depth, dtype=np.float64)
     finite = np.isfinite(z)
-    points = np.where(finite, z, 0.0)[..., None] * camera.pixel_rays
-    points[~finite] = np.nan
-    normal = np.cross(_one_sided(points, z, 1), _one_sided(points, z, 0))
+    z_known = np.where(finite, z, np.nan)
+    rays = camera.pixel_rays
+    points = (z_known * rays[..., 0], z_known * rays[..., 1], z_known * rays[..., 2])
+    a, b = _one_sided(points, z, 1), _one_sided(points, z, 0)
+    normal = np.empty((*z.shape, 3))
+    for i, (j, k) in enumerate(((1, 2), (2, 0), (0, 1))):  # a x b, as np.cross computes it
+        np.multiply(a[j], b[k], out=normal[..., i])
+        normal[..., i] -= a[k] * b[j]
     norm = np.linalg.norm(normal, axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):
         cos = np.abs(np.einsum("hwi,hwi->hw", normal, camera.pixel_directions)) / norm
@@ -561,21 +595,42 @@ class Shadow(SensorModel):
         object.__setattr__(self, "baseline", b)
 
     def shadowed(self, depth: ArrayLike, camera: PinholeCamera) -> NDArray[np.bool_]:
-        """Pixels hidden from the second viewpoint : (H, W) bool (finite pixels only)."""
-        z = np.asarray(depth, dtype=np.float64)
-        finite = np.isfinite(z)
+        """Pixels hidden from the second viewpoint : (H, W) bool (finite pixels only).
+
+        Only the pixels within ``K = ceil(max disparity)`` columns to the right can hide a
+        pixel (one farther right lands at least one column right of it), so the smallest
+        landing column to the right is taken over that window, by doubling (``log2 K``
+        elementwise minima of whole images), not over the rest of the row: the same
+        comparisons, hence the same pixels, at a fraction of a running minimum's cost."""
+        z = np.asarray(depth)
         flip = self.baseline * camera.fx < 0  # mirror the rows: the viewpoint is then at +x
         if flip:
-            z, finite = z[:, ::-1], finite[:, ::-1]
-        u = np.arange(z.shape[1], dtype=np.float64)
-        disparity = np.abs(camera.fx * self.baseline) / np.where(finite, z, np.inf)
-        # no return: disparity 0; invalid: lands nowhere (cannot hide anything)
-        landing = np.where(np.isnan(z), np.inf, u[None, :] - disparity)
-        # smallest landing column strictly to the right of each pixel
-        right = np.minimum.accumulate(landing[:, ::-1], axis=1)[:, ::-1]
-        nearest_right = np.full_like(right, np.inf)
-        nearest_right[:, :-1] = right[:, 1:]
-        hidden = finite & (nearest_right < landing - 1e-9)
+            z = z[:, ::-1]
+        finite = np.isfinite(z)
+        width = z.shape[1]
+        scale = np.abs(camera.fx * self.baseline)
+        # landing column u - d, d = |fx b| / z (float64): no return lands at u (d = 0);
+        # invalid lands nowhere (NaN, then inf: it cannot hide anything)
+        landing = np.divide(scale, z, dtype=np.float64)
+        nearest = float(np.min(z, where=finite, initial=np.inf))
+        reach = float(np.divide(scale, nearest, dtype=np.float64))  # the largest disparity
+        np.subtract(np.arange(width, dtype=np.float64)[None, :], landing, out=landing)
+        np.copyto(landing, np.inf, where=np.isnan(landing))
+        # smallest landing column among the next `span` pixels to the right (inf past the
+        # row's end), the span doubling until it holds every pixel that can hide one
+        right = np.empty_like(landing)
+        right[:, :-1] = landing[:, 1:]
+        right[:, -1] = np.inf
+        spare = np.empty_like(landing)
+        span, need = 1, math.ceil(reach) if reach < width else width
+        while span < need:
+            np.minimum(right[:, :-span], right[:, span:], out=spare[:, :-span])
+            spare[:, -span:] = right[:, -span:]
+            right, spare = spare, right
+            span *= 2
+        landing -= 1e-9
+        hidden = np.less(right, landing, out=np.empty(z.shape, dtype=bool))
+        hidden &= finite
         return hidden[:, ::-1] if flip else hidden
 
     def _apply(

@@ -576,7 +576,15 @@ def read_pose_file(path: str | Path) -> PoseTrack | PoseList:
         except ValueError:
             values = np.zeros(0)
         width = rows[0][1].size if rows else values.size
-        if values.size not in (7, 8) or values.size != width or not np.all(np.isfinite(values)):
+        if values.size in (7, 8) and values.size == width and not np.all(np.isfinite(values)):
+            column = int(np.flatnonzero(~np.isfinite(values))[0])
+            raise InputError(
+                f"value {column + 1} is {text.replace(',', ' ').split()[column][:20]!r}, not a "
+                f"finite number, in {text[:60]!r}",
+                file=p,
+                field=f"line {number}",
+            )
+        if values.size not in (7, 8) or values.size != width:
             expected = "8 numbers (t tx ty tz qx qy qz qw) or 7 (tx ty tz qx qy qz qw)"
             if rows:
                 expected = f"{width} numbers like the lines before"
@@ -761,10 +769,12 @@ def nominal_camera(
                 cameras.fixed_by = path.name
             return cameras.for_shape(shape)
         except Exception as exc:  # as FrameEntry.read: a bad file is a reason, not a crash
-            reasons.append(f"{path.name} {frame_reason(exc)}")
+            reasons.append(frame_reason(exc))
+    if len(first_files) == 1:  # one file given: its own error
+        raise InputError(f"cannot be read: {reasons[0]}", file=first_files[0])
     raise InputError(
         f"none of the first {len(reasons)} {what} could be read"
-        + (f" ({reasons[0]})" if reasons else ""),
+        + (f" ({first_files[0].name}: {reasons[0]})" if reasons else ""),
         file=first_files[0].parent if first_files else None,
     )
 

@@ -80,6 +80,7 @@ from .._shared.resumed import check_resumed
 from .._shared.textfiles import decode_text, read_json
 from .._shared.timing import timing_ms
 from ..camera.frames import DepthFrame
+from ..camera.pinhole import principal_point_note
 from ..output.outputs import csv_cells, write_json
 from ..output.overlay import VideoWriter, frame_overlay
 from ..output.rerun_log import RerunRecorder
@@ -611,6 +612,13 @@ def run_sequence(
             "holds an earlier run: --resume continues it, --overwrite starts again",
             file=csv_path,
         )
+    elif not overwrite and not csv_path.is_file() and os.path.lexists(folder.path("summary.json")):
+        # no frames.csv: not a sequence run's (vcnav simulate's, say), so not ours to replace
+        raise InputError(
+            "holds another command's summary.json (no frames.csv of a sequence run), which this "
+            "run would replace: choose another --out, or --overwrite to replace it",
+            file=out_dir,
+        )
     else:
         # an earlier run's files, each checked inside the folder (a link is removed, never
         # followed); overlays only by the names this command gives them
@@ -871,7 +879,7 @@ def _finish(
     counts = {m: modes.get(m, 0) for m in ("avoidance", "destination", "fallback", "invalid")}
     scene_depth = depths.summary()
     note = cone_height_note(counts, config.cones.height, scene_depth)
-    warnings = [] if note is None else [note]
+    warnings = [w for w in (note, principal_point_note(camera)) if w is not None]
     posed = sum(1 for r in rows if r["cam_x"])
     if 0 < posed < len(rows):  # a pose source that covers only part of the sequence
         warnings.append(
