@@ -250,40 +250,10 @@ def segments_blocked(
     -------
     blocked : (...) bool
     """
-    p = np.asarray(origin, dtype=np.float64)
-    d = np.asarray(directions, dtype=np.float64)
-    if p.shape != (3,) or d.shape[-1:] != (3,):
-        raise InputError(
-            f"origin must be (3,) and directions (..., 3), got {p.shape} and {d.shape}",
-            field="directions",
-        )
-    v = float(speed)
-    if not (np.isfinite(v) and v > 0.0):
-        raise InputError(f"must be a finite number > 0 m/s, got {speed}", field="speed")
-    rho = float(clearance)
-    if not (np.isfinite(rho) and rho >= 0.0):
-        raise InputError(f"must be a finite number >= 0 m, got {clearance}", field="clearance")
-    shape = d.shape[:-1]
-    length = np.broadcast_to(np.asarray(lengths, dtype=np.float64), shape).reshape(-1)
-    d = d.reshape(-1, 3)
-    if len(spheres) == 0 or len(d) == 0:
+    shape, pairs = _segment_quadratics(origin, directions, lengths, speed, spheres, clearance)
+    if pairs is None:
         return np.zeros(shape, dtype=bool)
-    s_max = float(length.max())
-    keep = _reachable(p, spheres, v, s_max, rho)
-    if not np.any(keep):
-        return np.zeros(shape, dtype=bool)
-    c = spheres.centers[keep]
-    u = spheres.velocities[keep]
-    alpha = spheres.radii[keep] + rho  # (K,)
-    beta = spheres.growth[keep] / v
-    a = p - c  # (K, 3)
-    b = d[:, None, :] - u[None, :, :] / v  # (S, K, 3)
-    quad = np.einsum("skj,skj->sk", b, b) - beta * beta
-    half = np.einsum("skj,kj->sk", b, a) - alpha * beta
-    const = np.einsum("kj,kj->k", a, a) - alpha * alpha
-    lo = np.maximum(v * spheres.tau_start[keep], 0.0)[None, :]  # (1, K)
-    with np.errstate(invalid="ignore"):
-        hi = np.minimum(v * spheres.tau_end[keep][None, :], length[:, None])  # (S, K)
+    quad, half, const, lo, hi = pairs
     valid = lo <= hi
 
     def q(s: FloatArray) -> FloatArray:
@@ -324,6 +294,47 @@ def first_contact(
     s : (...) float
         m, ``inf`` where no piece comes within ``clearance`` of the segment.
     """
+    shape, pairs = _segment_quadratics(origin, directions, lengths, speed, spheres, clearance)
+    if pairs is None:
+        return np.full(shape, np.inf)
+    quad, half, const, lo, hi = pairs
+    lo = np.broadcast_to(lo, quad.shape)
+    valid = lo <= hi
+    q_lo = (quad * lo + 2.0 * half) * lo + const
+    with np.errstate(divide="ignore", invalid="ignore"):
+        disc = half * half - quad * const
+        sq = np.sqrt(np.maximum(disc, 0.0))
+        # both forms of the same root, each where it has no cancellation
+        root = np.where(half < 0.0, const / (-half + sq), (-half - sq) / quad)
+        root = np.where((disc >= 0.0) & np.isfinite(root), root, np.inf)
+    first = np.where(q_lo <= 0.0, lo, np.where((root >= lo) & (root <= hi), root, np.inf))
+    first = np.where(valid, first, np.inf)
+    return first.min(axis=1).reshape(shape)
+
+
+#: ``(A, B, C, lo, hi)`` of :func:`_segment_quadratics`.
+_Pairs = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
+
+
+def _segment_quadratics(
+    origin: ArrayLike,
+    directions: ArrayLike,
+    lengths: ArrayLike,
+    speed: float,
+    spheres: MovingSpheres,
+    clearance: float,
+) -> tuple[tuple[int, ...], _Pairs | None]:
+    """The checked inputs of :func:`segments_blocked` and :func:`first_contact` as the
+    quadratic ``q(s) = A s^2 + 2 B s + C`` of every (segment, reachable piece) pair (module
+    docstring): ``(shape, (A, B, C, lo, hi))`` with ``shape`` the segments' shape, ``A, B,
+    hi`` of shape (S, K), ``C`` (K,), ``lo`` (1, K) (each piece's arc window ``[lo, hi]``);
+    ``(shape, None)`` when no piece can reach any segment.
+
+    Raises
+    ------
+    InputError
+        Bad shapes, a speed that is not ``> 0`` or a clearance that is not ``>= 0``.
+    """
     p = np.asarray(origin, dtype=np.float64)
     d = np.asarray(directions, dtype=np.float64)
     if p.shape != (3,) or d.shape[-1:] != (3,):
@@ -340,12 +351,11 @@ def first_contact(
     shape = d.shape[:-1]
     length = np.broadcast_to(np.asarray(lengths, dtype=np.float64), shape).reshape(-1)
     d = d.reshape(-1, 3)
-    out = np.full(len(d), np.inf)
     if len(spheres) == 0 or len(d) == 0:
-        return out.reshape(shape)
+        return shape, None
     keep = _reachable(p, spheres, v, float(length.max()), rho)
     if not np.any(keep):
-        return out.reshape(shape)
+        return shape, None
     c = spheres.centers[keep]
     u = spheres.velocities[keep]
     alpha = spheres.radii[keep] + rho  # (K,)
@@ -355,20 +365,10 @@ def first_contact(
     quad = np.einsum("skj,skj->sk", b, b) - beta * beta
     half = np.einsum("skj,kj->sk", b, a) - alpha * beta
     const = np.einsum("kj,kj->k", a, a) - alpha * alpha
-    lo = np.broadcast_to(np.maximum(v * spheres.tau_start[keep], 0.0)[None, :], quad.shape)
+    lo = np.maximum(v * spheres.tau_start[keep], 0.0)[None, :]  # (1, K)
     with np.errstate(invalid="ignore"):
         hi = np.minimum(v * spheres.tau_end[keep][None, :], length[:, None])  # (S, K)
-    valid = lo <= hi
-    q_lo = (quad * lo + 2.0 * half) * lo + const
-    with np.errstate(divide="ignore", invalid="ignore"):
-        disc = half * half - quad * const
-        sq = np.sqrt(np.maximum(disc, 0.0))
-        # both forms of the same root, each where it has no cancellation
-        root = np.where(half < 0.0, const / (-half + sq), (-half - sq) / quad)
-        root = np.where((disc >= 0.0) & np.isfinite(root), root, np.inf)
-    first = np.where(q_lo <= 0.0, lo, np.where((root >= lo) & (root <= hi), root, np.inf))
-    first = np.where(valid, first, np.inf)
-    return first.min(axis=1).reshape(shape)
+    return shape, (quad, half, const, lo, hi)
 
 
 def _reachable(
