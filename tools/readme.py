@@ -917,6 +917,47 @@ def _kinect_parts(work: Path, workers: int = 1) -> str:
     return markdown_table(rows, columns)
 
 
+#: Both readings of a hole (``--unknown``) on the benchmark's frames (``vcnav accuracy``).
+UNKNOWN_POLICIES_ARGS = (
+    "fig10_crowd_a --every 10 --seed 0 --sensor none,kinect_v1,d435,min_range:0.8 --filter none"
+)
+
+
+def _unknown_policies(work: Path, workers: int = 1) -> str:
+    import shlex
+
+    from vcnav_perception.evaluation.accuracy import summarise
+
+    runs = {
+        policy: {
+            s["sensor"]: s
+            for s in summarise(
+                _accuracy_rows(
+                    [*shlex.split(UNKNOWN_POLICIES_ARGS), "--unknown", policy],
+                    work / "unknown-policies" / policy,
+                )
+            )
+        }
+        for policy in ("blocked", "near")
+    }
+    lines = [
+        "| sensor | `blocked`: false-free rate | precision | `near`: false-free rate "
+        "| precision | direction error [deg] |",
+        "|---|---|---|---|---|---|",
+    ]
+
+    def rate(s: dict[str, Any]) -> str:
+        return f"{s['false_free_rate']:.4f} ({s['fn']} of {s['reported_free']})"
+
+    for sensor, b in runs["blocked"].items():
+        n = runs["near"][sensor]
+        lines.append(
+            f"| {sensor} | {rate(b)} | {b['precision']:.3f} | {rate(n)} | {n['precision']:.3f} "
+            f"| {b['direction_error_deg']:.2f}, {n['direction_error_deg']:.2f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def _mesh_sizes(work: Path, workers: int = 1) -> str:
     from vcnav_perception.bench.meshes import format_mesh_sizes, run_mesh_size_bench
 
@@ -1089,6 +1130,12 @@ BLOCKS: dict[str, Block] = {
             f"vcnav simulate data/scenarios/{CROSSING_EXAMPLE} --perception depth",
             _crossing_example,
             home=f"{_GUIDES}/scenario-testing.md",
+        ),
+        Block(
+            "unknown-policies",
+            f"vcnav accuracy {UNKNOWN_POLICIES_ARGS} --unknown blocked|near",
+            _unknown_policies,
+            home=f"{_GUIDES}/accuracy.md",
         ),
         Block(
             "mesh-sizes", "vcnav_perception.bench.meshes", _mesh_sizes, compared=False,
