@@ -89,6 +89,27 @@ def test_exact_test_matches_analytic_closest_approach():
         assert got.tolist() == want
 
 
+def _random_case(
+    rng: np.random.Generator, windows: bool
+) -> tuple[MovingSpheres, np.ndarray, np.ndarray, float]:
+    """1-4 random moving spheres (with random time windows when ``windows``), 40 random
+    segments from the origin and a speed: one case of the dense-sampling tests."""
+    k = int(rng.integers(1, 5))
+    tau0 = rng.choice([0.0, 0.5, 1.5], k) if windows else np.zeros(k)
+    tau1 = tau0 + rng.choice([1.0, 2.0, np.inf], k) if windows else np.full(k, np.inf)
+    spheres = MovingSpheres.create(
+        rng.uniform(-4, 4, (k, 3)),
+        rng.uniform(-0.6, 0.6, (k, 3)),
+        rng.uniform(0.1, 1.2, k),
+        growth=rng.uniform(0.0, 0.3, k),
+        tau_start=tau0,
+        tau_end=tau1,
+    )
+    d = _unit(rng.normal(size=(40, 3)))
+    length = rng.uniform(1.0, 4.0, 40)
+    return spheres, d, length, float(rng.uniform(0.4, 1.2))
+
+
 @pytest.mark.parametrize("windows", [False, True])
 def test_exact_test_against_dense_sampling_both_ways(windows):
     """Sampling can only miss: sampled-blocked implies exact-blocked; and with the radius
@@ -97,20 +118,7 @@ def test_exact_test_against_dense_sampling_both_ways(windows):
     rng = np.random.default_rng(11)
     n_samples = 2001
     for _ in range(60):
-        k = int(rng.integers(1, 5))
-        tau0 = rng.choice([0.0, 0.5, 1.5], k) if windows else np.zeros(k)
-        tau1 = tau0 + rng.choice([1.0, 2.0, np.inf], k) if windows else np.full(k, np.inf)
-        spheres = MovingSpheres.create(
-            rng.uniform(-4, 4, (k, 3)),
-            rng.uniform(-0.6, 0.6, (k, 3)),
-            rng.uniform(0.1, 1.2, k),
-            growth=rng.uniform(0.0, 0.3, k),
-            tau_start=tau0,
-            tau_end=tau1,
-        )
-        d = _unit(rng.normal(size=(40, 3)))
-        length = rng.uniform(1.0, 4.0, 40)
-        speed = rng.uniform(0.4, 1.2)
+        spheres, d, length, speed = _random_case(rng, windows)
         exact = segments_blocked(np.zeros(3), d, length, speed, spheres, RHO)
 
         s = np.linspace(0.0, 1.0, n_samples)[None, :] * length[:, None]  # (B, S)
@@ -284,20 +292,7 @@ def test_first_contact_is_the_first_blocked_sample(windows):
     n_samples = 4001
     tested = 0
     for _ in range(60):
-        k = int(rng.integers(1, 5))
-        tau0 = rng.choice([0.0, 0.5, 1.5], k) if windows else np.zeros(k)
-        tau1 = tau0 + rng.choice([1.0, 2.0, np.inf], k) if windows else np.full(k, np.inf)
-        spheres = MovingSpheres.create(
-            rng.uniform(-4, 4, (k, 3)),
-            rng.uniform(-0.6, 0.6, (k, 3)),
-            rng.uniform(0.1, 1.2, k),
-            growth=rng.uniform(0.0, 0.3, k),
-            tau_start=tau0,
-            tau_end=tau1,
-        )
-        d = _unit(rng.normal(size=(40, 3)))
-        length = rng.uniform(1.0, 4.0, 40)
-        speed = rng.uniform(0.4, 1.2)
+        spheres, d, length, speed = _random_case(rng, windows)
         first = first_contact(np.zeros(3), d, length, speed, spheres, RHO)
         blocked = segments_blocked(np.zeros(3), d, length, speed, spheres, RHO)
         assert np.array_equal(first <= length, blocked)
