@@ -226,10 +226,7 @@ def select_direction(
         # every segment while every ray is clear): no side is known to be better, so hold.
         return DirectionChoice(frame.axis.copy(), c, float("nan"), 0, 0, fallback=True)
     best_k = np.flatnonzero(ranges == ranges.max())
-    directions = cones.directions(frame)[c, best_k]
-    order = np.lexsort((best_k, -closeness(directions)))
-    k = int(best_k[order[0]])
-    return DirectionChoice(directions[order[0]], c, float(cones.azimuths[k]), k, 0, fallback=True)
+    return _turn_to_boundary(cones.directions(frame)[c], best_k, c, cones, closeness)
 
 
 def _predictive_fallback(
@@ -257,6 +254,19 @@ def _predictive_fallback(
         # the heading gets farthest, or no side is better and it is as good: hold
         return DirectionChoice(frame.axis.copy(), c, float("nan"), 0, 0, fallback=True)
     best_k = np.flatnonzero(sides >= sides.max() - clearance)  # within rho: equally good
+    return _turn_to_boundary(boundaries, best_k, c, cones, closeness)
+
+
+def _turn_to_boundary(
+    boundaries: NDArray[np.float64],
+    best_k: NDArray[np.intp],
+    c: int,
+    cones: VisionCones,
+    closeness: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+) -> DirectionChoice:
+    """The fallback's turn to one of the equally good boundaries ``best_k`` of cone ``c``
+    (``boundaries``: its (M, 3) directions): the one closest to the goal direction, then the
+    lowest index (as step 3's ties)."""
     order = np.lexsort((best_k, -closeness(boundaries[best_k])))
     k = int(best_k[order[0]])
     return DirectionChoice(boundaries[k].copy(), c, float(cones.azimuths[k]), k, 0, fallback=True)
