@@ -152,25 +152,134 @@ def test_out_of_view_boundaries_are_unknown() -> None:
     assert free_policy.free.all()
 
 
-def test_invalid_pixels() -> None:
-    """NaN and 0 are invalid; bilinear falls back to the nearest pixel next to a hole."""
+def _sample_pixel(cone: int = 0, boundary: int = 0) -> tuple[tuple[int, int], float]:
+    """The nearest pixel (v, u) of boundary ``(cone, boundary)`` of CONES looking along the
+    optical axis in VGA, and the boundary's ``d_z``."""
     frame = cone_frame([0.0, 0.0, 1.0], [0.0, -1.0, 0.0])
-    uv, _ = VGA.project(CONES.directions(frame)[0, 0])  # cone 0, boundary 0: right of centre
-    u, v = uv
-    nearest = (int(np.floor(v + 0.5)), int(np.floor(u + 0.5)))
+    direction = CONES.directions(frame)[cone, boundary]
+    uv, _ = VGA.project(direction)
+    return (int(np.floor(uv[1] + 0.5)), int(np.floor(uv[0] + 0.5))), float(direction[2])
+
+
+def test_invalid_pixels() -> None:
+    """NaN and 0 are invalid; bilinear falls back to the nearest pixel next to an invalid
+    one; an invalid nearest pixel in a hole is unknown."""
+    (v, u), dz = _sample_pixel()
+    frame = cone_frame([0.0, 0.0, 1.0], [0.0, -1.0, 0.0])
+    uv, _ = VGA.project(CONES.directions(frame)[0, 0])
     for bad in (np.nan, 0.0):
         depth = np.full(VGA.shape, 2.0, np.float32)
-        depth[nearest] = bad
-        scan = scan_depth(depth, VGA, CONES, clearance=0.0)
-        assert not scan.known[0, 0] and np.isnan(scan.range[0, 0])
-        assert scan.known.sum() == scan.known.size - 1
-        # a hole among the 4 neighbours but not under the nearest pixel: still known
+        depth[v - 3 : v + 3, u - 2 : u + 4] = bad  # a 6 x 6 hole under the sample
+        uv_all, _ = VGA.project(CONES.directions(frame).reshape(-1, 3))
+        in_hole = ~(depth[tuple(np.floor(uv_all[:, ::-1] + 0.5).astype(int).T)] > 0.0)
+        assert in_hole[0] and 1 < in_hole.sum() < 10
+        for sampling in ("bilinear", "nearest"):
+            scan = scan_depth(depth, VGA, CONES, clearance=0.0, sampling=sampling)
+            assert not scan.known[0, 0] and np.isnan(scan.range[0, 0])
+            np.testing.assert_array_equal(~scan.known.ravel(), in_hole)
+        # an invalid pixel among the 4 neighbours but not under the nearest pixel: known
         depth = np.full(VGA.shape, 2.0, np.float32)
-        other = (int(np.floor(v)) + (1 if nearest[0] == int(np.floor(v)) else 0), int(np.floor(u)))
+        other = (
+            int(np.floor(uv[1])) + (1 if v == int(np.floor(uv[1])) else 0),
+            int(np.floor(uv[0])),
+        )
         depth[other] = bad
         scan = scan_depth(depth, VGA, CONES, clearance=0.0)
         assert scan.known.all()
-        assert scan.range[0, 0] == pytest.approx(2.0 / np.cos(CONES.half_angles[0]))
+        assert scan.range[0, 0] == pytest.approx(2.0 / dz)
+
+
+@pytest.mark.parametrize("sampling", ["bilinear", "nearest"])
+@pytest.mark.parametrize("bad", [np.nan, 0.0])
+def test_an_isolated_dropout_is_read_from_its_nearest_valid_neighbour(sampling, bad) -> None:
+    """A lost sample pixel with measured neighbours (not a hole) is known: its range is
+    the nearest (smallest z-depth) valid neighbour's over the boundary's ``d_z``; invalid
+    neighbours and the farther ones are passed over, ``+inf`` ones are valid no hits."""
+    (v, u), dz = _sample_pixel()
+    depth = np.full(VGA.shape, 3.0, np.float32)
+    depth[v, u] = bad
+    depth[v - 1, u + 1] = 2.5
+    depth[v + 1, u - 1] = 0.0  # invalid: not a reading
+    depth[v, u - 1] = np.nan
+    depth[v + 1, u] = np.inf
+    depth[v - 2, u] = 0.5  # outside the 3 x 3 neighbourhood: not read
+    for rho in (0.0, RHO):
+        scan = scan_depth(depth, VGA, CONES, clearance=rho, sampling=sampling)
+        assert scan.known.all()
+        assert scan.range[0, 0] == pytest.approx(2.5 / dz, rel=1e-6)
+    # the neighbours' nearest reading decides the paper's test: 2.5 m blocks a 3.5 m boundary
+    scan = scan_depth(depth, VGA, CONES, clearance=0.0, sampling=sampling)
+    assert not scan.free[0, 0]
+    # all valid neighbours are no hits: a known no hit
+    sky = np.full(VGA.shape, np.inf, np.float32)
+    sky[v, u] = bad
+    scan = scan_depth(sky, VGA, CONES, clearance=0.0, sampling=sampling)
+    assert scan.known[0, 0] and scan.free[0, 0] and np.isposinf(scan.range[0, 0])
+    # no valid neighbour (a 3 x 3 loss, too small to be a hole): unknown
+    depth[v - 1 : v + 2, u - 1 : u + 2] = bad
+    scan = scan_depth(depth, VGA, CONES, clearance=0.0, sampling=sampling)
+    assert not scan.known[0, 0] and np.isnan(scan.range[0, 0])
+    assert scan.known.sum() == scan.known.size - 1
+
+
+@pytest.mark.parametrize("density", [0.05, 0.3, 0.6, 0.85])
+def test_the_dropout_test_is_the_opening_of_the_whole_image(density: float) -> None:
+    """The local hole test of a lost pixel (its 9 x 9 square) is the whole image's
+    NEAR_HOLE_PX opening (the notion unknown='near' uses), at the borders too; a lost
+    pixel that is no hole reads its nearest valid neighbour, if any."""
+    rng = np.random.default_rng(int(density * 100))
+    z = rng.uniform(1.0, 4.0, (31, 43)).astype(np.float32)
+    lost = rng.random(z.shape) < density
+    lost[5:12, 20:27] = True  # one block that surely survives the opening
+    z[lost] = np.nan
+    holes = depth_module._hole_mask(lost)
+    centres = np.flatnonzero(lost)
+    read = depth_module._dropout_reading(z, centres, 0.0, np.inf)
+    padded = np.pad(z, 1, constant_values=np.nan).astype(np.float64)
+    v, u = np.divmod(centres, z.shape[1])
+    ring = np.stack([padded[v + dv, u + du] for dv in range(3) for du in range(3)], axis=1)
+    valid = ~np.isnan(ring)
+    nearest = np.where(valid, ring, np.inf).min(axis=1)
+    expected = np.where(holes.ravel()[centres] | ~valid.any(axis=1), np.nan, nearest)
+    np.testing.assert_array_equal(read, expected)
+    assert holes.any() and (~holes & lost).any()
+
+
+def test_clean_rendered_frames_scan_as_without_the_dropout_reading(monkeypatch) -> None:
+    """On a clean render the dropout reading changes nothing: invalid samples there lie in
+    holes (a ball nearer than the minimum range), read as before (unknown)."""
+    ball = trimesh.creation.icosphere(3, 0.5).apply_translation([0.3, 0.0, 0.9])
+    wall = trimesh.creation.box(extents=(30, 30, 0.1)).apply_translation([0, 0, 3.0])
+    depth = render_depth([ball, wall], VGA, np.eye(4))
+    calls: list[int] = []
+    reading = depth_module._dropout_reading
+
+    def counted(z, centres, lo, hi):
+        calls.append(len(centres))
+        return reading(z, centres, lo, hi)
+
+    monkeypatch.setattr(depth_module, "_dropout_reading", counted)
+    scans = [
+        scan_depth(depth, VGA, CONES, clearance=rho, sampling=sampling, min_range=lo)
+        for rho in (0.0, RHO)
+        for sampling in ("bilinear", "nearest")
+        for lo in (0.0, 0.6)
+    ]
+    assert sum(calls) > 0  # the near ball is lost under min_range 0.6
+    monkeypatch.setattr(
+        depth_module, "_dropout_reading", lambda z, centres, lo, hi: np.full(len(centres), np.nan)
+    )
+    before = [
+        scan_depth(depth, VGA, CONES, clearance=rho, sampling=sampling, min_range=lo)
+        for rho in (0.0, RHO)
+        for sampling in ("bilinear", "nearest")
+        for lo in (0.0, 0.6)
+    ]
+    assert any(not b.known.all() for b in before)
+    for a, b in zip(scans, before, strict=True):
+        np.testing.assert_array_equal(a.free, b.free)
+        np.testing.assert_array_equal(a.known, b.known)
+        np.testing.assert_array_equal(a.range, b.range)
 
 
 def test_measured_neighbours_make_an_unknown_boundary_known_blocked() -> None:
@@ -178,8 +287,8 @@ def test_measured_neighbours_make_an_unknown_boundary_known_blocked() -> None:
     uv, _ = VGA.project(CONES.directions(frame)[0, 0])
     u, v = np.floor(uv + 0.5).astype(int)
     depth = np.full(VGA.shape, np.inf, np.float32)
-    depth[v - 3 : v + 4, u - 3 : u + 4] = 1.0  # a small object on boundary (0, 0) ...
-    depth[v, u] = np.nan  # ... whose own pixel is a hole
+    depth[v - 6 : v + 7, u - 6 : u + 7] = 1.0  # a small object on boundary (0, 0) ...
+    depth[v - 3 : v + 3, u - 3 : u + 3] = np.nan  # ... whose own pixel is in a hole
     scan = scan_depth(depth, VGA, CONES, clearance=RHO, unknown="free")
     assert scan.known[0, 0] and not scan.free[0, 0] and np.isnan(scan.range[0, 0])
     rho0 = scan_depth(depth, VGA, CONES, clearance=0.0, unknown="free")

@@ -16,12 +16,35 @@ Depth samples
     ``bilinear`` (default)
         bilinear interpolation of the *inverse* depth ``1/z`` of the 4 surrounding pixels,
         when all 4 are valid and finite; otherwise (an edge, a hole, a silhouette) the
-        nearest pixel. On a plane ``1/z`` is affine in ``(u, v)`` (``n . X = e`` with
+        nearest pixel (an invalid one is read as below, "Isolated dropouts at a sample").
+        On a plane ``1/z`` is affine in ``(u, v)`` (``n . X = e`` with
         ``X = z r_c`` gives ``1/z = n . r_c / e``), so this is exact on planar surfaces,
         where interpolating ``z`` is not.
 
     The sample's range along the boundary is ``range = z / d_z`` (the back-projected point
     ``z d / d_z``): ``inf`` for no hit, ``nan`` for unknown.
+
+Isolated dropouts at a sample
+    Real depth cameras lose scattered single pixels (speckle, weak returns: the sensor
+    models' ``dropout``). When the pixel a boundary is read at (the nearest; ``bilinear``
+    falls back to it whenever one of the 4 is invalid) is invalid, the scan tells an
+    *isolated dropout* from a *hole* with the notion ``unknown='near'`` uses: a hole's
+    invalid pixels survive a :data:`NEAR_HOLE_PX` x :data:`NEAR_HOLE_PX` morphological
+    opening of the invalid mask (:func:`_hole_mask`), a dropout's do not. A hole stays
+    unknown. A dropout is read from its valid 3 x 3 neighbours (``+inf`` no hit counts as
+    valid): the *smallest* z-depth among them, the nearest surface next to the lost pixel.
+    That is the conservative reading: a boundary is blocked when its sample's range is
+    ``<= l_c (+ rho)``, so a nearer reading blocks every boundary a farther one blocks; the
+    pixel's surface, lying between measured neighbours a pixel (``r / |f|`` at range ``r``)
+    apart, is read as the nearest of them, as a 3 x 3 minimum filter of the valid pixels
+    would read it (an interpolation, or the farthest neighbour, could read a silhouette's
+    background through an obstacle's edge). A dropout with no valid neighbour stays
+    unknown. The decision looks at the (2 :data:`NEAR_HOLE_PX` - 1)-square around the
+    sample only (a pixel survives the opening iff some all-invalid
+    :data:`NEAR_HOLE_PX`-square holds it) and is the same as the opening of the whole
+    image (the tests compare them); only the sample's reading changes, not the measured
+    points of the neighbourhood test. On images without invalid sample pixels (a clean
+    render) nothing changes.
 
 ``clearance = 0``: the paper's literal test
     free iff ``range > l_c``.
@@ -43,7 +66,8 @@ Depth samples
 
 Unknown boundaries
     A boundary whose direction has ``d_z <= 0``, whose pixel is off the image or whose own
-    sample is invalid is unknown, and the ``unknown`` policy folds it in (blocked by
+    sample is invalid (a hole, or a dropout without a valid neighbour: "Isolated dropouts at
+    a sample") is unknown, and the ``unknown`` policy folds it in (blocked by
     default). With ``rho > 0`` the neighbourhood test uses what was measured: a boundary
     that a measured point blocks is *known* blocked even when its own pixel is unknown;
     otherwise its verdict is its own pixel's. Obstacles outside the field of view, and
@@ -86,8 +110,10 @@ Scan-only rendering (``render='scan'``, scenario key ``camera.render``)
     segment. With ``render='scan'``, :meth:`DepthPerception.capture` renders just those
     (:meth:`~vcnav_perception.camera.rendering.DepthRenderer.render_window`; the window's
     derivation is in :mod:`vcnav_perception.camera.rendering`, "Scan-only frames"): the samples
-    in full, the pixels within the per-frame window ``W = theta_max + asin(min(1, rho /
-    g))`` (``g``: a lower bound on the range of the nearest obstacle in view) out to
+    in full (and, around a sample pixel that renders invalid, the square the dropout reading
+    looks at: "Isolated dropouts at a sample"), the pixels within the per-frame window
+    ``W = theta_max + asin(min(1, rho / g))`` (``g``: a lower bound on the range of the
+    nearest obstacle in view) out to
     ``reach = l_max + rho`` (farther: ``+inf``), every other pixel ``NaN``. The scan is the
     same as on the full frame, ranges included (the tests compare them bit for bit): a
     pixel outside the window, or farther than ``reach``, blocks nothing, and ``NaN`` and
@@ -217,6 +243,60 @@ def _clean(z: NDArray[Any], min_range: float, max_range: float) -> FloatArray:
     return z
 
 
+def _dropout_square(centres: NDArray[np.intp], shape: tuple[int, int]) -> NDArray[np.intp]:
+    """The flat pixel indices of the square the dropout reading of each of ``centres``
+    looks at (module docstring, "Isolated dropouts at a sample"): (K, S, S) int, ``S = 2
+    NEAR_HOLE_PX - 1``, ``-1`` off the image; ``centres`` (K,) flat indices ``v W + u`` of
+    an (H, W) = ``shape`` image."""
+    h, w = shape
+    half = NEAR_HOLE_PX - 1
+    offsets = np.arange(-half, half + 1)
+    v, u = np.divmod(np.asarray(centres, dtype=np.intp), w)
+    rows = v[:, None, None] + offsets[None, :, None]
+    cols = u[:, None, None] + offsets[None, None, :]
+    on = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+    return np.where(on, rows * w + cols, -1)
+
+
+def _hole_mask(invalid: BoolArray) -> BoolArray:
+    """(H, W) bool: the invalid pixels of ``invalid`` (H, W) bool that are a *hole*, those
+    that survive a :data:`NEAR_HOLE_PX` x :data:`NEAR_HOLE_PX` morphological opening
+    (OpenCV's default border: off the image erodes nothing, dilates nothing)."""
+    import cv2
+
+    kernel = np.ones((NEAR_HOLE_PX, NEAR_HOLE_PX), dtype=np.uint8)
+    return cv2.morphologyEx(invalid.astype(np.uint8), cv2.MORPH_OPEN, kernel).astype(bool)
+
+
+def _dropout_reading(
+    z: NDArray[Any] | RawDepth, centres: NDArray[np.intp], min_range: float, max_range: float
+) -> FloatArray:
+    """The sample read at each invalid pixel of ``centres`` (K,) (flat indices of ``z``)
+    from its neighbours : (K,) float64 z-depth, m: the smallest valid z-depth of the 3 x 3
+    neighbourhood (``+inf``: all of them no hit) when the pixel is an isolated dropout,
+    ``NaN`` when it lies in a hole (it survives the :data:`NEAR_HOLE_PX` opening,
+    :func:`_hole_mask`) or has no valid neighbour (module docstring, "Isolated dropouts
+    at a sample")."""
+    square = _dropout_square(centres, z.shape)
+    on = square >= 0
+    at = np.where(on, square, 0)
+    read = z.at(at) if isinstance(z, RawDepth) else np.take(z, at)
+    values = np.where(on, _clean(read, min_range, max_range), np.nan)
+    # off the image counts as invalid for the erosion (OpenCV's border), as in _hole_mask
+    invalid = np.isnan(values)
+    k = NEAR_HOLE_PX
+    windows = np.lib.stride_tricks.sliding_window_view(invalid, (k, k), axis=(1, 2))
+    eroded = windows.all(axis=(3, 4))  # (K, k, k): the all-invalid k-squares around each pixel
+    half = k // 2
+    centred_on = on[:, half : half + k, half : half + k]  # ... whose centre is on the image
+    hole = np.any(eroded & centred_on, axis=(1, 2))
+    c = k - 1  # the pixel itself in its square
+    ring = values[:, c - 1 : c + 2, c - 1 : c + 2].reshape(len(square), 9)
+    valid = ~np.isnan(ring)
+    nearest = np.where(valid, ring, np.inf).min(axis=1)
+    return np.where(hole | ~valid.any(axis=1), np.nan, nearest)
+
+
 @dataclass(frozen=True, eq=False)
 class _BoundaryPixels:
     """Where every cone boundary's own sample is read in the images of one camera (the
@@ -278,6 +358,9 @@ class _BoundaryPixels:
         # 16-bit integers are converted at these pixels only (RawDepth.at: the same numbers)
         read = z.at(self.index) if isinstance(z, RawDepth) else z[self.rows, self.cols]
         values = _clean(read, min_range, max_range)
+        lost = np.isnan(values[0])
+        if np.any(lost):  # isolated dropouts are read from their neighbours, holes stay NaN
+            values[0, lost] = _dropout_reading(z, self.index[0, lost], min_range, max_range)
         out = values[0]
         if len(values) == 5:
             inv = 1.0 / values[1:]  # nan stays nan, inf -> 0
@@ -624,10 +707,7 @@ def _holes_as_near(
     invalid = ~(z > 0.0) | (z < min_range)  # NaN compares False: invalid
     if not np.any(invalid):
         return z
-    import cv2
-
-    kernel = np.ones((NEAR_HOLE_PX, NEAR_HOLE_PX), dtype=np.uint8)
-    holes = cv2.morphologyEx(invalid.astype(np.uint8), cv2.MORPH_OPEN, kernel).astype(bool)
+    holes = _hole_mask(invalid)
     if not np.any(holes):
         return z
     return np.where(holes, np.asarray(hide, dtype=z.dtype), z)
@@ -1052,17 +1132,19 @@ class DepthPerception:
             frame_cam = cone_frame(state.heading).rotated(pose[:3, :3].T)
             pixels = _BoundaryPixels.of(self.camera, self.cones, frame_cam, self.sampling)
             samples = pixels.index.ravel()  # each boundary's own sample, rendered in full
+            args = (pose, t, frame_cam.axis, float(self.cones.half_angles.max()))
+            limits = {"min_range": self.min_range, "max_range": self.max_range}
             depth, window = self.renderer.render_window(
-                pose,
-                t,
-                frame_cam.axis,
-                float(self.cones.half_angles.max()),
-                self.clearance,
-                self.reach,
-                samples,
-                min_range=self.min_range,
-                max_range=self.max_range,
+                *args, self.clearance, self.reach, samples, **limits
             )
+            nearest = pixels.index[0]
+            lost = np.isnan(_clean(depth.reshape(-1)[nearest], self.min_range, self.max_range))
+            if np.any(lost):  # the squares the dropout reading looks at, also in full
+                square = _dropout_square(nearest[lost], depth.shape).ravel()
+                samples = np.concatenate([samples, square[square >= 0]])
+                depth, window = self.renderer.render_window(
+                    *args, self.clearance, self.reach, samples, **limits
+                )
             self.frame = DepthFrame(depth, self.scan_camera, pose, t, window=window)
             self._captured = (self.frame, tuple(state.heading), pixels)
         self.timings = {"render": time.perf_counter() - t0}
