@@ -195,6 +195,52 @@ def test_scan_only_frames_give_the_same_scan(
     _same_scan(full.scan_frame(a, state, ignore=ignore), part.scan_frame(b, state, ignore=ignore))
 
 
+@settings(deadline=None, max_examples=8)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    rho=st.sampled_from([0.0, RHO]),
+    sampling=st.sampled_from(["bilinear", "nearest"]),
+)
+def test_scan_only_frames_with_dropout_give_the_same_scan(
+    seed: int, rho: float, sampling: str
+) -> None:
+    """With pixels lost where rendered (isolated dropouts, 6 x 6 holes; a renderer that
+    loses them, as no sensor model may on a scan-only frame), the scan of a scan-only frame
+    still equals the full frame's: the squares the dropout reading looks at are rendered in
+    full around every lost sample pixel."""
+    rng = np.random.default_rng(seed)
+    position = rng.uniform(-1.0, 1.0, 3)
+    heading = unit(rng.normal(size=3) * [1.0, 0.5, 0.5] + [1.2, 0.0, 0.0])
+    obstacles = _scene(rng, position, heading)
+    state = VehicleState.create(position, heading, 1.0)
+    lost = rng.random(VGA.shape) < 0.05
+    for _ in range(20):
+        v, u = rng.integers(0, VGA.height - 6), rng.integers(0, VGA.width - 6)
+        lost[v : v + 6, u : u + 6] = True
+    renderer = DepthRenderer(obstacles, VGA)
+    render, render_window = renderer.render, renderer.render_window
+
+    def lossy(*args, **kw):
+        return np.where(lost, np.float32(np.nan), render(*args, **kw))
+
+    def lossy_window(*args, **kw):
+        depth, window = render_window(*args, **kw)
+        return np.where(lost, np.float32(np.nan), depth), window
+
+    full = DepthPerception(obstacles, CONES, rho, VGA, sampling=sampling)
+    part = DepthPerception(obstacles, CONES, rho, VGA, render="scan", sampling=sampling)
+    full.renderer, part.renderer = renderer, renderer
+    renderer.render, renderer.render_window = lossy, lossy_window  # type: ignore[method-assign]
+    a, b = full.capture(state, 0.0), part.capture(state, 0.0)
+    assert b.window is not None and b.depth is not None
+    a_scan, b_scan = full.scan_frame(a, state), part.scan_frame(b, state)
+    _same_scan(a_scan, b_scan)
+    # sample pixels were lost: the squares around them were rendered too
+    renderer.render_window = render_window  # type: ignore[method-assign]
+    clean = part.capture(state, 0.0)
+    assert clean.window is not None and b.window.samples.size > clean.window.samples.size
+
+
 def test_a_scan_only_frame_is_scanned_only_at_its_own_state() -> None:
     obstacles = ObstacleSet([])
     perception = DepthPerception(obstacles, CONES, RHO, VGA, render="scan")

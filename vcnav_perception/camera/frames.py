@@ -47,8 +47,10 @@ class ScanWindow:
     * ``cone`` pixels (centre ray within ``half_angle`` of ``axis``): the first surface if
       its range (distance from the camera centre) is ``<= reach``, else ``+inf``: no
       surface that could block a boundary;
-    * ``samples`` (each boundary's own pixels: the nearest and the 4 bilinear corners): as
-      in the full frame, out to the sensor's ``max_range``;
+    * ``samples`` (each boundary's own pixels: the nearest and the 4 bilinear corners, and
+      around a nearest one that renders invalid the square its dropout reading looks at,
+      :mod:`vcnav_perception.perception.depth`): as in the full frame, out to the sensor's
+      ``max_range``;
     * every other pixel: ``NaN``, not rendered.
 
     Attributes
@@ -63,7 +65,8 @@ class ScanWindow:
     cone : (H, W) bool
         The cone pixels.
     samples : (K,) int
-        Flat pixel indices (``v * W + u``) of the boundaries' own pixels.
+        Flat pixel indices (``v * W + u``) of the boundaries' own pixels (and the squares
+        around the invalid ones).
     bounds : (v0, v1, u0, u1) or None
         Rows ``v0 <= v < v1`` and columns ``u0 <= u < u1`` holding every cone pixel
         (``None``: there are none).
