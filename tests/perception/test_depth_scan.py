@@ -222,6 +222,29 @@ def test_an_isolated_dropout_is_read_from_its_nearest_valid_neighbour(sampling, 
     assert scan.known.sum() == scan.known.size - 1
 
 
+@pytest.mark.parametrize("sampling", ["bilinear", "nearest"])
+def test_a_sensors_dropout_leaves_no_boundary_of_a_wall_unknown(sampling: str) -> None:
+    """Through ``d435+dropout:0.02`` a wall 5 m ahead (beyond every cone) loses some of the
+    boundaries' own pixels; read from their neighbours, every boundary is known and free,
+    with the wall's range (the readings of the sensor model's noisy faceted ball)."""
+    from vcnav_perception.camera.sensors import parse_sensor
+
+    wall = _sphere("wall", [25.0, 0.0, 0.0], 20.0)  # a near plane: 5 m ahead
+    state = VehicleState.create([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 1.0)
+    sensor = parse_sensor("d435+dropout:0.02", field="sensor")
+    perception = DepthPerception(
+        ObstacleSet([wall]), CONES, RHO, VGA, sensor=sensor, rng=3, sampling=sampling
+    )
+    scan = perception.scan(state, 0.0)
+    assert perception.frame is not None and perception.frame.depth is not None
+    frame = cone_frame([0.0, 0.0, 1.0], [0.0, -1.0, 0.0])
+    uv, _ = VGA.project(CONES.directions(frame).reshape(-1, 3))
+    nearest = np.floor(uv[:, ::-1] + 0.5).astype(int).T
+    assert np.isnan(perception.frame.depth[tuple(nearest)]).sum() >= 2  # pixels were lost
+    assert scan.known.all() and scan.free.all()
+    assert np.all((scan.range > 4.5) & (scan.range < 6.0))  # the faceted ball's surface
+
+
 @pytest.mark.parametrize("density", [0.05, 0.3, 0.6, 0.85])
 def test_the_dropout_test_is_the_opening_of_the_whole_image(density: float) -> None:
     """The local hole test of a lost pixel (its 9 x 9 square) is the whole image's
