@@ -18,6 +18,10 @@ Backends:
 
 At most ``2 * workers`` tasks are in flight, so an interrupted run loses at most those.
 
+A task iterator may yield :data:`NOT_YET` when its next task depends on results still in
+flight (a scenario's figures wait for its flights): nothing is sent for it, and the iterator is
+drawn from again after the next result comes in. Indices count the real tasks only.
+
 Workers die with their run: each pool worker watches the run's own process in a thread
 (gone, or a zombie: the worker ends itself within :data:`WATCH_INTERVAL_S`) and asks Linux to
 kill it when its parent process ends (``prctl(PR_SET_PDEATHSIG, SIGKILL)``: the run itself
@@ -57,6 +61,7 @@ from .errors import InputError, one_of
 
 __all__ = [
     "BACKENDS",
+    "NOT_YET",
     "Threads",
     "apply_threads",
     "limited_threads",
@@ -178,6 +183,33 @@ def _watch_run(run_pid: int) -> None:
             os._exit(1)  # the run is gone: nobody will read this worker's result
 
 
+class _NotYet:
+    """The type of :data:`NOT_YET`."""
+
+    def __repr__(self) -> str:
+        return "NOT_YET"
+
+
+#: Yielded by a task iterator of :func:`run_tasks` whose next task waits for results in flight.
+NOT_YET = _NotYet()
+_DONE = object()  # the task iterator's end, as _draw sees it
+
+
+def _draw(queue: Iterator[Any], count: list[int], waiting: bool) -> tuple[int, Any] | None:
+    """The next real task of ``queue`` as ``(index, task)``, ``None`` when it has none now
+    (it is done, or it yielded :data:`NOT_YET`); ``count`` holds the next index. ``waiting``:
+    results are in flight that a :data:`NOT_YET` may wait for (else it is a caller's bug)."""
+    task = next(queue, _DONE)
+    if task is _DONE:
+        return None
+    if task is NOT_YET:
+        if not waiting:
+            raise RuntimeError("the task iterator waits (NOT_YET) with no task in flight")
+        return None
+    count[0] += 1
+    return count[0] - 1, task
+
+
 def die_with_run(run_pid: int) -> None:
     """Pool worker initializer: end this process when the run ``run_pid`` ends (see the
     module docstring): Linux's parent-death signal, and a watchdog thread on ``run_pid``."""
@@ -233,9 +265,10 @@ def run_tasks(
     if backend == "ray":
         yield from _run_ray(fn, tasks, workers, address, threads)
     elif workers == 1:
+        queue, count = iter(tasks), [0]
         with limited_threads(threads):
-            for i, task in enumerate(tasks):
-                yield i, fn(task), None
+            while (item := _draw(queue, count, waiting=False)) is not None:
+                yield item[0], fn(item[1]), None
     else:
         yield from _run_pool(fn, tasks, workers, threads)
 
@@ -243,7 +276,7 @@ def run_tasks(
 def _run_pool(
     fn: Callable[[Any], Any], tasks: Iterable[Any], workers: int, threads: Threads
 ) -> Iterator[tuple[int, Any, str | None]]:
-    queue = iter(enumerate(tasks))
+    queue, count = iter(tasks), [0]
     while True:  # one pass per pool; a pool whose worker died is replaced
         pool = ProcessPoolExecutor(
             max_workers=workers,
@@ -254,7 +287,7 @@ def _run_pool(
         pending: dict[Future[Any], int] = {}
         broken = False
         try:
-            _fill(pool, fn, threads, queue, pending, 2 * workers)
+            _fill(pool, fn, threads, queue, count, pending, 2 * workers)
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in done:
@@ -269,7 +302,7 @@ def _run_pool(
                         yield index, None, "worker process died (BrokenProcessPool)"
                     pending.clear()
                     break
-                _fill(pool, fn, threads, queue, pending, 2 * workers)
+                _fill(pool, fn, threads, queue, count, pending, 2 * workers)
         finally:
             pool.shutdown(wait=not broken, cancel_futures=True)
         if not broken:
@@ -280,12 +313,13 @@ def _fill(
     pool: ProcessPoolExecutor,
     fn: Callable[[Any], Any],
     threads: Threads,
-    queue: Iterator[tuple[int, Any]],
+    queue: Iterator[Any],
+    count: list[int],
     pending: dict[Future[Any], int],
     limit: int,
 ) -> None:
     while len(pending) < limit:
-        item = next(queue, None)
+        item = _draw(queue, count, waiting=bool(pending))
         if item is None:
             return
         pending[pool.submit(_call, fn, item[1], threads)] = item[0]
@@ -366,12 +400,12 @@ def _run_ray(
                              field="--address") from None  # fmt: skip
     remote = ray.remote(num_cpus=1, max_retries=0)(_call)
     try:
-        queue = iter(enumerate(tasks))
+        queue, count = iter(tasks), [0]
         pending: dict[Any, int] = {}
 
         def fill() -> None:
             while len(pending) < 2 * workers:
-                item = next(queue, None)
+                item = _draw(queue, count, waiting=bool(pending))
                 if item is None:
                     return
                 pending[remote.remote(fn, item[1], threads)] = item[0]

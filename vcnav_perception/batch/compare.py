@@ -6,14 +6,16 @@ figures ``OUT/<scenario>_top_view.png`` and ``OUT/<scenario>_clearance.png``; ov
 ``OUT/comparison.md`` and ``OUT/comparison.csv``. Tables are rewritten after every run, so an
 interrupted comparison keeps what it finished; ``OUT/runs.jsonl`` records every finished run
 by the key of its inputs, so ``resume`` flies only the rest
-(:class:`~vcnav_perception.batch.resume.Ledger`).
+(:class:`~vcnav_perception.batch.resume.Ledger`). A scenario's overlay figures are a task of
+their own, sent to the executor as soon as that scenario's last flight is in
+(:data:`~vcnav_perception._shared.executor.NOT_YET` holds them back until then).
 """
 
 from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,7 +28,7 @@ from ..output.report import TABLE_COLUMNS, format_table, table_rows
 from ..planners.base import Planner
 from ..scenario import Scenario
 from ..simulation import SimulationResult, simulate
-from .executor import Threads, run_tasks
+from .executor import NOT_YET, Threads, run_tasks
 from .resume import Ledger, folder_lock, run_key, scenario_fingerprint
 
 __all__ = ["check_unique_names", "comparison_key", "run_comparison", "run_one", "write_tables"]
@@ -159,6 +161,12 @@ def _name(planner: str | Planner) -> str:
     return planner if isinstance(planner, str) else planner.name
 
 
+def _task(task: tuple[str, Any]) -> Any:
+    """A comparison's task in a worker: ``("fly", _Run)`` or ``("plot", job)``."""
+    kind, what = task
+    return _fly(what) if kind == "fly" else _plot(what)
+
+
 def _run_all(
     runs: list[_Run],
     ledger: Ledger,
@@ -182,24 +190,75 @@ def _run_all(
             todo.append(i)
         else:
             summaries[i] = line["summary"]
+    # each scenario's figures are a task of their own, sent as soon as its last flight is in
+    # (on several workers they are drawn while other scenarios fly)
+    names = list(dict.fromkeys(r.scenario.name for r in runs)) if figures else []
+    runs_of = {n: [i for i, r in enumerate(runs) if r.scenario.name == n] for n in names}
     fresh: set[str] = set()
+    sent: list[tuple[str, Any]] = []  # the tasks in the order run_tasks indexes them
+    plots_shown: dict[int, tuple[str, list[str]]] = {}  # task index: scenario, run keys
+    flight_of: dict[int, int] = {}  # task index: index in runs
+
+    def figure_job(name: str) -> tuple[list[SimulationResult], Path, str] | None:
+        mine = runs_of[name]
+        pngs = [out / f"{name}_top_view.png", out / f"{name}_clearance.png"]
+        drawn = sorted(keys[i] for i in mine)
+        if (
+            name not in fresh
+            and all(f.is_file() for f in pngs)
+            and ledger.figures.get(name) == drawn  # they show exactly these runs
+        ):
+            return None
+        overlay = [results[i] or _read_back(runs[i], summaries[i]) for i in mine]
+        plots_shown[len(sent)] = (name, drawn)
+        return ([r for r in overlay if r is not None], out, name)
+
+    def tasks() -> Iterator[Any]:
+        waiting = list(names)
+        queue = iter(todo)
+        while True:
+            ready = [n for n in waiting if all(summaries[i] is not None for i in runs_of[n])]
+            for name in ready:
+                waiting.remove(name)
+                job = figure_job(name)
+                if job is not None:
+                    sent.append(("plot", job))
+                    yield sent[-1]
+            i = next(queue, None)
+            if i is not None:
+                flight_of[len(sent)] = i
+                sent.append(("fly", runs[i]))
+                yield sent[-1]
+            elif waiting:
+                yield NOT_YET  # figures whose flights are still in the air
+            else:
+                return
+
     started = time.perf_counter()
-    tasks = [runs[i] for i in todo]
-    for n, (j, value, error) in enumerate(
-        run_tasks(_fly, tasks, workers=workers, backend=backend, address=address, threads=threads),
-        1,
-    ):
-        i = todo[j]
+    flown = 0
+    execution = run_tasks(_task, tasks(), workers=workers, backend=backend, address=address,
+                          threads=threads)  # fmt: skip
+    for j, value, error in execution:
+        if sent[j][0] == "plot":
+            name, drawn = plots_shown[j]
+            if error is not None:
+                raise RuntimeError(f"{name}: comparison figures: {error}")
+            ledger.own(value)
+            ledger.drew(name, drawn)
+            continue
+        i = flight_of[j]
+        run = runs[i]
         if error is not None:
-            raise RuntimeError(f"{runs[i].scenario.name} [{_name(runs[i].planner)}]: {error}")
+            raise RuntimeError(f"{run.scenario.name} [{_name(run.planner)}]: {error}")
         summary, trajectory, events, files = value
-        result = SimulationResult(summary, trajectory, runs[i].scenario, events)
+        result = SimulationResult(summary, trajectory, run.scenario, events)
         summaries[i], results[i] = summary, result
         ledger.record(keys[i], files, summary=summary)
-        fresh.add(runs[i].scenario.name)
+        fresh.add(run.scenario.name)
+        flown += 1
         if progress:
             print(
-                f"[{n}/{len(tasks)}] {summary['scenario']} {summary['planner']}: "
+                f"[{flown}/{len(todo)}] {summary['scenario']} {summary['planner']}: "
                 f"{summary['outcome']} ({time.perf_counter() - started:.1f} s)",
                 file=sys.stderr,
                 flush=True,
@@ -212,29 +271,6 @@ def _run_all(
     done = [s for s in summaries if s is not None]
     write_tables(done, out, title)
     ledger.own([out / "comparison.md", out / "comparison.csv"])
-    jobs, shown = [], []
-    for name in dict.fromkeys(r.scenario.name for r in runs) if figures else ():
-        mine = [i for i, r in enumerate(runs) if r.scenario.name == name]
-        pngs = [out / f"{name}_top_view.png", out / f"{name}_clearance.png"]
-        drawn = sorted(keys[i] for i in mine)
-        if (
-            name not in fresh
-            and all(f.is_file() for f in pngs)
-            and ledger.figures.get(name) == drawn  # they show exactly these runs
-        ):
-            continue
-        overlay = [results[i] or _read_back(runs[i], summaries[i]) for i in mine]
-        jobs.append(([r for r in overlay if r is not None], out, name))
-        shown.append(drawn)
-    # the figures of each scenario are a task too: on several workers they no longer wait
-    # for one process after the flights
-    plotted = run_tasks(_plot, jobs, workers=workers, backend=backend, address=address,
-                        threads=threads)  # fmt: skip
-    for j, files, error in plotted:
-        if error is not None:
-            raise RuntimeError(f"{jobs[j][2]}: comparison figures: {error}")
-        ledger.own(files)
-        ledger.drew(jobs[j][2], shown[j])
     return done
 
 

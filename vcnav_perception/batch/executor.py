@@ -5,6 +5,7 @@
 from .._shared.executor import (
     BACKENDS,
     CLUSTER_TIMEOUT_S,
+    NOT_YET,
     WATCH_INTERVAL_S,
     Threads,
     apply_threads,
@@ -18,6 +19,7 @@ from .._shared.executor import (
 __all__ = [
     "BACKENDS",
     "CLUSTER_TIMEOUT_S",
+    "NOT_YET",
     "WATCH_INTERVAL_S",
     "Threads",
     "apply_threads",
