@@ -632,9 +632,32 @@ def _scaling(work: Path, workers: int = 1) -> str:
 #: ``vcnav bench sequence`` of it with the scenario's settings over these rounds.
 SEQUENCE_SPEED_SCENARIO = "fig08_single"
 SEQUENCE_SPEED_ROUNDS = 5
-#: Issue 7's target: the whole ``vcnav sequence`` run at ``rho = 0`` within this many times
-#: the reading of the same frames.
-SEQUENCE_SPEED_TARGET = 1.25
+#: Issue 23's targets: the whole ``vcnav sequence`` run within this many times the reading
+#: of the same frames, per clearance ``rho`` (m).
+SEQUENCE_SPEED_TARGETS: dict[float, float] = {0.0: 1.25, 0.25: 1.5}
+#: Real 640x480 frames for the same bench: slambook2's five Kinect keyframes
+#: (``../shared/data/depth``, MIT) written as a 7-Scenes folder of 16-bit PNGs (lossless), in
+#: turn until there are this many, read with these settings (cones scaled to the room, as in
+#: the accuracy guide).
+SEQUENCE_SPEED_REAL_FRAMES = 60
+SEQUENCE_SPEED_REAL = {"format": "7scenes", "intrinsics": "518.0,519.0,325.5,253.5",
+                       "cone_height": 1.5}  # fmt: skip
+
+
+def _real_7scenes(folder: Path, count: int) -> Path:
+    """A 7-Scenes folder (``seq-01/frame-NNNNNN.depth.png`` and identity poses) of the
+    slambook2 keyframes, in turn, ``count`` frames."""
+    import cv2
+    import numpy as np
+
+    source = sorted((_shared_depth() / "slambook2_ch5_rgbd" / "depth").glob("*.pgm"))
+    frames = [cv2.imread(str(p), cv2.IMREAD_UNCHANGED) for p in source]
+    seq = folder / "seq-01"
+    seq.mkdir(parents=True, exist_ok=True)
+    for i in range(count):
+        cv2.imwrite(str(seq / f"frame-{i:06d}.depth.png"), frames[i % len(frames)])
+        np.savetxt(seq / f"frame-{i:06d}.pose.txt", np.eye(4))
+    return folder
 
 
 def _sequence_speed(work: Path, workers: int = 1) -> str:
@@ -644,32 +667,58 @@ def _sequence_speed(work: Path, workers: int = 1) -> str:
     flight = work / "sequence-speed"
     _quiet_vcnav(["simulate", SEQUENCE_SPEED_SCENARIO, "--record", str(flight), "--no-plots",
                   "--out", str(work / "sequence-speed-flight"), "-q"])  # fmt: skip
-    job = sequence_job({"path": str(flight), "scenario": SEQUENCE_SPEED_SCENARIO})
+    real = _real_7scenes(work / "sequence-speed-real", SEQUENCE_SPEED_REAL_FRAMES)
+    flags = " ".join(f"--{k.replace('_', '-')} {v}" for k, v in SEQUENCE_SPEED_REAL.items())
+    sources = [
+        (f"The team's recording: `vcnav simulate {SEQUENCE_SPEED_SCENARIO} --record DIR` "
+         f"(every step), then `vcnav bench sequence DIR --scenario {SEQUENCE_SPEED_SCENARIO} "
+         f"--rounds {SEQUENCE_SPEED_ROUNDS}`",
+         {"path": str(flight), "scenario": SEQUENCE_SPEED_SCENARIO}),
+        (f"Real 640x480 frames: slambook2's five Kinect keyframes (`../shared/data/depth`) "
+         f"written as a 7-Scenes folder of 16-bit PNGs, in turn to "
+         f"{SEQUENCE_SPEED_REAL_FRAMES} frames, then `vcnav bench sequence DIR {flags} "
+         f"--rounds {SEQUENCE_SPEED_ROUNDS}`",
+         {"path": str(real), **SEQUENCE_SPEED_REAL}),
+    ]  # fmt: skip
     load0 = os.getloadavg()[0]
-    rows = run_sequence_bench(job, rounds=SEQUENCE_SPEED_ROUNDS)
-    return sequence_speed_text(rows, SEQUENCE_SPEED_ROUNDS, (load0, os.getloadavg()[0]))
+    parts = [
+        (how, run_sequence_bench(sequence_job(values), rounds=SEQUENCE_SPEED_ROUNDS))
+        for how, values in sources
+    ]
+    return sequence_speed_text(parts, SEQUENCE_SPEED_ROUNDS, (load0, os.getloadavg()[0]))
 
 
 def sequence_speed_text(
-    rows: Sequence[SequenceBenchRow], rounds: int, load: tuple[float, float]
+    parts: Sequence[tuple[str, Sequence[SequenceBenchRow]]],
+    rounds: int,
+    load: tuple[float, float],
 ) -> str:
-    """The README's sequence-speed block: the bench table (rows of
-    :func:`~vcnav_perception.bench.sequence.run_sequence_bench`, reading first, then ``rho
-    = 0``), whether the ``rho = 0`` run meets :data:`SEQUENCE_SPEED_TARGET`, how it was run
-    and the load average at its start and end."""
+    """The README's sequence-speed block: per source (how it was made, and the rows of
+    :func:`~vcnav_perception.bench.sequence.run_sequence_bench`, reading first), the bench
+    table and whether each clearance of :data:`SEQUENCE_SPEED_TARGETS` is met; then the load
+    average at the start and the end of the whole block's run."""
     from vcnav_perception.bench.sequence import format_sequence_bench
 
-    literal = next(r for r in rows if r.clearance == 0.0 and r.ratio is not None)
-    ratio = float(literal.ratio or 0.0)
-    verdict = "met" if ratio <= SEQUENCE_SPEED_TARGET else "not met"
+    out = []
+    for how, rows in parts:
+        verdicts = []
+        for rho, target in SEQUENCE_SPEED_TARGETS.items():
+            row = next((r for r in rows if r.clearance == rho and r.ratio is not None), None)
+            if row is None:
+                continue
+            ratio = float(row.ratio or 0.0)
+            verdict = "met" if ratio <= target else "not met"
+            verdicts.append(
+                f"rho = {rho:g} m within {target:g} x the reading: {verdict} ({ratio:.2f})"
+            )
+        out.append(
+            f"{how}:\n\n" + format_sequence_bench(list(rows), rounds)
+            + "\nTargets: " + "; ".join(verdicts) + ".\n"
+        )  # fmt: skip
     return (
-        format_sequence_bench(list(rows), rounds)
-        + f"\nTarget: the whole run at rho = 0 within {SEQUENCE_SPEED_TARGET:g} x the reading: "
-        f"{verdict} ({ratio:.2f} measured). `vcnav simulate {SEQUENCE_SPEED_SCENARIO} "
-        f"--record DIR` ({literal.frames} frames, every step), then `vcnav bench sequence DIR "
-        f"--scenario {SEQUENCE_SPEED_SCENARIO} --rounds {rounds}`; load average "
-        f"{load[0]:.1f} at the start, {load[1]:.1f} at the end (the machine is shared with "
-        f"other jobs). {machine_line()}\n"
+        "\n".join(out)
+        + f"\nLoad average {load[0]:.1f} at the start, {load[1]:.1f} at the end (the machine "
+        f"is shared with other jobs). {machine_line()}\n"
     )
 
 

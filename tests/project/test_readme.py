@@ -166,23 +166,28 @@ def test_crossing_table_counts_outcomes_and_times_against_no_prediction():
     assert "Reached without collision by no planner: none." in table
 
 
-def test_sequence_speed_block_says_whether_the_target_is_met():
+def test_sequence_speed_block_says_whether_each_target_is_met():
     from readme import sequence_speed_text
 
     from vcnav_perception.bench.sequence import SequenceBenchRow
 
-    def rows(rho0: float) -> list[SequenceBenchRow]:
+    def rows(rho0: float, rho25: float) -> list[SequenceBenchRow]:
         return [
             SequenceBenchRow("reading (cv2.imread of each file)", 305, 0.5, None),
             SequenceBenchRow("vcnav sequence, rho = 0 m", 305, 0.5 * rho0, rho0, 0.0),
-            SequenceBenchRow("vcnav sequence, rho = 0.25 m", 305, 1.0, 2.0, 0.25),
+            SequenceBenchRow("vcnav sequence, rho = 0.25 m", 305, 0.5 * rho25, rho25, 0.25),
         ]
 
-    met = sequence_speed_text(rows(1.2), 5, (1.0, 2.0))
-    assert "1.25 x the reading: met (1.20 measured)" in met
-    assert "| vcnav sequence, rho = 0 m | 305 | 0.600 | 508.3 | 1.20 (+20 %) |" in met
-    assert "load average 1.0 at the start, 2.0 at the end" in met and "Measured on" in met
-    assert "not met (1.30 measured)" in sequence_speed_text(rows(1.3), 5, (1.0, 2.0))
+    text = sequence_speed_text(
+        [("The recording", rows(1.2, 1.6)), ("Real frames", rows(1.3, 1.4))], 5, (1.0, 2.0)
+    )
+    recording, real = text.split("Real frames:")
+    assert "rho = 0 m within 1.25 x the reading: met (1.20)" in recording
+    assert "rho = 0.25 m within 1.5 x the reading: not met (1.60)" in recording
+    assert "| vcnav sequence, rho = 0 m | 305 | 0.600 | 508.3 | 1.20 (+20 %) |" in recording
+    assert "rho = 0 m within 1.25 x the reading: not met (1.30)" in real
+    assert "rho = 0.25 m within 1.5 x the reading: met (1.40)" in real
+    assert "Load average 1.0 at the start, 2.0 at the end" in real and "Measured on" in real
 
 
 def test_replay_table_compares_each_frame_with_the_flight_at_its_time():
