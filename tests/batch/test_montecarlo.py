@@ -226,11 +226,12 @@ def test_cli_montecarlo_writes_report_and_refuses_bad_input(tmp_path, capsys):
         assert code == 2 and field in err and len(err.strip().splitlines()) == 1, err
 
 
-@pytest.mark.parametrize("flag", ["--resume", None, "--overwrite"])
+@pytest.mark.parametrize("flag", ["--resume", None])
 def test_montecarlo_refuses_another_commands_folder_and_leaves_it_as_it_was(tmp_path, capsys, flag):
     """A folder without ``run.json`` that holds another command's output (here ``vcnav
-    accuracy``'s) is not taken for a run: ``--resume`` finds nothing to resume in it, and
-    no mode writes over its ``report.md``; one line, exit 2, before any flight."""
+    accuracy``'s, written before folders carried a marker) is not taken for a run: neither
+    ``--resume`` nor a fresh run writes over its ``report.md``; one line naming the command
+    that made it, exit 2, before any flight."""
     out = tmp_path / "acc"
     out.mkdir()
     (out / "report.md").write_text("# Perception accuracy: mine\n")
@@ -240,10 +241,29 @@ def test_montecarlo_refuses_another_commands_folder_and_leaves_it_as_it_was(tmp_
     code = main(argv)
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1, err
-    assert f"{out}: holds no Monte Carlo run" in err and "choose another --out" in err
-    assert ("accuracy.csv" if flag == "--resume" else "report.md, which a run would") in err
+    assert f"{out}: was made by vcnav accuracy (it holds accuracy.csv)" in err
+    assert "choose another --out, or --overwrite to replace it" in err
     assert sorted(p.name for p in out.iterdir()) == ["accuracy.csv", "report.md"]
     assert (out / "report.md").read_text() == "# Perception accuracy: mine\n"
+
+
+def test_montecarlo_overwrite_takes_over_another_commands_folder_and_says_so(
+    tmp_path, capsys, caplog
+):
+    """``--overwrite`` replaces: the run writes its own report over the other command's, says
+    on stderr that the other command's files it does not write stay, and marks the folder."""
+    out = tmp_path / "acc"
+    out.mkdir()
+    (out / "report.md").write_text("# Perception accuracy: mine\n")
+    (out / "accuracy.csv").write_text("source,frame\nmine,0\n")
+    argv = ["montecarlo", "--episodes", "1", "--planners", "wsg", "--perception", "spheres",
+            "--out", str(out), "-q", "--overwrite"]  # fmt: skip
+    assert main(argv) == 0, capsys.readouterr().err
+    said = caplog.text  # the vcnav logger: "vcnav: ..." on stderr
+    assert f"{out}: was made by vcnav accuracy; --overwrite takes it over" in said, said
+    assert (out / "report.md").read_text() != "# Perception accuracy: mine\n"
+    assert (out / "accuracy.csv").read_text() == "source,frame\nmine,0\n"  # not ours: kept
+    assert json.loads((out / ".vcnav-made-by.json").read_text()) == {"command": "montecarlo"}
 
 
 def test_montecarlo_resume_into_an_empty_folder_starts_the_run(tmp_path, capsys):

@@ -338,7 +338,8 @@ def test_a_fresh_run_does_not_replace_another_commands_summary(tmp_path, capsys)
         code = main([*argv, "--out", str(out), *extra])
         err = capsys.readouterr().err
         assert code == 2 and err.count("\n") == 1, err
-        assert f"{out}: holds another command's summary.json" in err and "--overwrite" in err
+        assert f"{out}: was made by vcnav simulate (it holds summary.json)" in err, err
+        assert "--overwrite to replace it" in err
         assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
         assert (out / "summary.json").read_text() == '{"outcome": "reached"}\n'
     assert main([*argv, "--out", str(out), "--overwrite"]) == 0, capsys.readouterr().err

@@ -24,6 +24,12 @@
   recorded, each checked the same way. The folder itself may be a link the user chose.
   A concurrent process that swaps a checked folder for a link between the check and the
   write is not defended against (the check runs once per path, not per system call).
+* Owners (:meth:`OutputFolder.claim`): every command that writes into ``--out`` records
+  which command made the folder (:data:`MADE_BY`, ``{"command": "accuracy"}``) and refuses
+  a folder another command made, before any work; re-running the same command into its own
+  folder behaves as it always did (its own resume and overwrite rules), and ``--overwrite``,
+  where a command has it, takes the folder over. A folder written before these markers
+  existed is recognised by its files (:data:`OUTPUT_SIGNATURES`).
 """
 
 from __future__ import annotations
@@ -41,7 +47,9 @@ from typing import IO, Any, TypeVar
 from .errors import InputError, shown
 
 __all__ = [
+    "MADE_BY",
     "NAME_PATTERN",
+    "OUTPUT_SIGNATURES",
     "OutputFolder",
     "PendingOutput",
     "PublishedOnExit",
@@ -58,6 +66,23 @@ __all__ = [
 #: A name used as a file or folder name: 1-64 letters, digits, ``-``, ``_``, ``.`` or
 #: ``+``, starting with a letter or digit (so never ``..``, never a path, never hidden).
 NAME_PATTERN = re.compile(r"[^\W_][\w.+-]{0,63}")
+
+
+#: The marker file of an output folder: ``{"command": NAME}``, the ``vcnav`` command that
+#: made it (:meth:`OutputFolder.claim`).
+MADE_BY = ".vcnav-made-by.json"
+
+#: How a folder written without a :data:`MADE_BY` marker (by an older version, or a
+#: pipeline's job folder) is recognised: the commands that write it and the files any one of
+#: which marks it, first match first (a sequence run's folder also holds a ``summary.json``).
+OUTPUT_SIGNATURES: tuple[tuple[tuple[str, ...], tuple[str, ...]], ...] = (
+    (("montecarlo",), ("run.json", "episodes.jsonl")),
+    (("sequence",), ("frames.csv", ".run.json", "scans.npz")),
+    (("accuracy",), ("accuracy.csv", "accuracy.json")),
+    (("compare", "demo", "run"), ("runs.jsonl", "comparison.csv")),
+    (("simulate --record",), ("depth.txt", "groundtruth.txt")),
+    (("simulate",), ("trajectory.csv", "summary.json")),
+)
 
 
 def _umask() -> int:
@@ -416,6 +441,92 @@ class OutputFolder:
             if stat.S_ISLNK(info.st_mode) and os.path.isdir(target):
                 raise InputError(self._link_reason(target), file=target)
             return target
+
+    def claim(self, command: str, *, replace: bool = False, flag: str | None = None) -> None:
+        """Take the folder for ``command`` (``"accuracy"``, ``"simulate --record"``): refuse
+        it when another command made it, else record ``command`` in :data:`MADE_BY`.
+
+        A folder with no marker is another command's when it holds one of the files of
+        :data:`OUTPUT_SIGNATURES`; a new, empty or otherwise unknown folder is taken. Called
+        before any work, so a refusal leaves the folder as it was.
+
+        Parameters
+        ----------
+        command : str
+            The command (without ``vcnav``) that is about to write here.
+        replace : bool
+            ``--overwrite`` was given: another command's folder is taken over (said on
+            stderr: the files of the other command that this one does not write stay).
+        flag : str, optional
+            The command's flag that replaces (``"--overwrite"``), named in the refusal;
+            ``None`` when the command has none.
+
+        Raises
+        ------
+        InputError
+            Another command made the folder (naming the folder and that command), or the
+            marker is not one vcnav wrote (naming it).
+        """
+        made_by, evidence = self._made_by()
+        if made_by is not None and command in made_by:
+            if not evidence.endswith("says so"):  # recognised by its files: marked now
+                self._mark(command)
+            return
+        if made_by is not None:
+            other = " / ".join(f"vcnav {c}" for c in made_by)
+            if not replace:
+                instead = "choose another --out" + (f", or {flag} to replace it" if flag else "")
+                raise InputError(
+                    f"was made by {other} ({evidence}); vcnav {command} writes only into a new "
+                    f"folder or one it made itself: {instead}",
+                    file=self.root,
+                )
+            import logging
+
+            logging.getLogger("vcnav").warning(
+                "%s: was made by %s; %s takes it over (the files of %s that vcnav %s does not "
+                "write are left in place)", self.root, other, flag, other, command,
+            )  # fmt: skip
+        self._mark(command)
+
+    def _made_by(self) -> tuple[tuple[str, ...] | None, str]:
+        """The commands that made the folder (``None``: none known) and what says so (the
+        marker's name, or the file that gave it away)."""
+        import json
+
+        marker = self.root / MADE_BY
+        try:
+            info = os.lstat(marker)
+        except FileNotFoundError:
+            for commands, names in OUTPUT_SIGNATURES:
+                for name in names:
+                    if os.path.lexists(self.root / name):
+                        return commands, f"it holds {name}"
+            return None, ""
+        except OSError as exc:
+            raise _write_error(marker, exc, "cannot read") from exc
+        if not stat.S_ISREG(info.st_mode):
+            raise InputError("is not a regular file (a vcnav marker is): remove it or choose "
+                             "another --out", file=marker)  # fmt: skip
+        try:
+            data = json.loads(marker.read_bytes().decode("utf-8"))
+        except (ValueError, UnicodeDecodeError, RecursionError):
+            data = None
+        except OSError as exc:
+            raise _write_error(marker, exc, "cannot read") from exc
+        command = data.get("command") if isinstance(data, dict) else None
+        if not isinstance(command, str) or not command:
+            raise InputError(
+                'is not the marker vcnav writes ({"command": NAME}): remove it or choose '
+                "another --out",
+                file=marker,
+            )
+        return (command,), f"its {MADE_BY} says so"
+
+    def _mark(self, command: str) -> None:
+        import json
+
+        atomic_write_text(self.path(MADE_BY), json.dumps({"command": command}) + "\n")
 
     def folder(self, name: str | Path, *, field: str | None = None) -> Path:
         """The sub-folder ``root / name``, created (with its parents) and checked as in

@@ -43,7 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from .._shared.errors import InputError, one_of, shown
-from .._shared.files import OutputFolder, atomic_write_text
+from .._shared.files import MADE_BY, OutputFolder, atomic_write_text
 from .._shared.limits import LIMITS, check_at_most, check_seed
 from .._shared.progress import Progress, ProgressMode
 from .._shared.resumed import check_resumed
@@ -486,7 +486,7 @@ def _prepare_folder(
                 f"holds {EPISODES} without {RUN_FILE}; choose another --out", file=folder.root
             )
         # what is there is another command's output (accuracy, sequence, demo, ...)
-        entries = sorted(p.name for p in folder.root.iterdir())
+        entries = sorted(p.name for p in folder.root.iterdir() if p.name != MADE_BY)
         if resume and entries:
             shown_ = ", ".join(entries[:4]) + (", ..." if len(entries) > 4 else "")
             raise InputError(
@@ -495,7 +495,7 @@ def _prepare_folder(
                 file=folder.root,
             )
         theirs = [n for n in REPORT_FILES if n in entries]
-        if theirs:  # never written over
+        if theirs and not overwrite:  # never written over unless told
             raise InputError(
                 f"holds no Monte Carlo run (no {RUN_FILE}) but {', '.join(theirs)}, which a "
                 "run would write over: another command's output; choose another --out",

@@ -435,6 +435,7 @@ def run_pipeline(
     f.finish()
     _check_distinct_outs(jobs, path)
     folder = OutputFolder(out_dir, field="--out" if out is not None else "out")
+    folder.claim("run")  # before any job: never into another command's folder
 
     results: list[tuple[str, list[dict[str, Any]]]] = []
     for i, job in enumerate(jobs, 1):

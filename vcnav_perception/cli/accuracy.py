@@ -82,7 +82,9 @@ def _cmd_accuracy(args: argparse.Namespace) -> int:
 
     from dataclasses import replace
 
-    out = OutputFolder(args.out, field="--out").root  # before any work
+    folder = OutputFolder(args.out, field="--out")  # before any work
+    folder.claim("accuracy")  # never into another command's folder
+    out = folder.root
     if args.workers < 1:
         raise InputError(f"must be an integer >= 1, got {args.workers}", field="--workers")
     scales = numbers(args.noise_scales, "--noise-scales", float)

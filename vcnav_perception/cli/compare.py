@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from .._shared.errors import InputError
-from .._shared.files import check_output_dir
+from .._shared.files import OutputFolder
 from .._shared.resources import resolve_all
 from ..batch.compare import check_unique_names, run_comparison
 from ..output.report import format_table
@@ -45,7 +45,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     paths = [p for spec in args.scenarios for p in resolve_all("scenario", spec)]
     scenarios = [_scenario(p, args) for p in paths]
     check_unique_names(scenarios)
-    out = check_output_dir(args.out, field="--out")
+    folder = OutputFolder(args.out, field="--out")
+    folder.claim("compare")  # before any flight: never into another command's folder
+    out = folder.root
     summaries = run_comparison(
         scenarios, planners, out, perception=args.perception, run_plots=not args.no_run_plots,
         progress=_progress(args), title="vcnav compare", resume=args.resume, **_executor(args),

@@ -6,7 +6,7 @@ import argparse
 from collections.abc import Sequence
 from typing import Any
 
-from .._shared.files import check_output_dir
+from .._shared.files import OutputFolder
 from ..batch.demo import run_demo
 from .options import _add, _progress, _quiet
 
@@ -18,8 +18,10 @@ EXAMPLE = "vcnav demo --out vcnav-demo"
 
 def _cmd_demo(args: argparse.Namespace) -> int:
 
+    folder = OutputFolder(args.out, field="--out")
+    folder.claim("demo")  # before any flight: never into another command's folder
     run_demo(
-        check_output_dir(args.out, field="--out"),
+        folder.root,
         perception=args.perception,
         progress=_progress(args),
     )

@@ -21,6 +21,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     try:
         check_family(args.count, args.seed, args.first)  # before the folder is made
         out = OutputFolder(args.out, field="--out")
+        out.claim("generate")  # never into another command's folder
         paths = write_scenarios(out, args.count, args.seed, config, first=args.first)
     except InputError as exc:
         raise _generator_flag_error(exc) from exc

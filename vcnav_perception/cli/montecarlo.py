@@ -55,6 +55,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
                   f"{', '.join(blind)} runs fly without it", file=sys.stderr)  # fmt: skip
     executor = _executor(args)  # a cluster address that does not answer: refused here
     out = OutputFolder(args.out, field="--out")  # before any work
+    out.claim("montecarlo", replace=args.overwrite, flag="--overwrite")
     t0 = time.perf_counter()
     try:
         lines = run_montecarlo(

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from .._shared.errors import InputError
+from .._shared.files import OutputFolder
 from ..sequences.base import ReadOptions
 from ..sequences.job import JOB_KEYS, sequence_job
 from ..sequences.readers import SEQUENCE_FORMATS
@@ -184,6 +185,10 @@ def _sequence_job(args: argparse.Namespace, **fixed: Any) -> Any:
 def _cmd_sequence(args: argparse.Namespace) -> int:
     try:
         job = _sequence_job(args)
+        # before any frame is read: never into another command's folder
+        OutputFolder(job.out, field="--out").claim(
+            "sequence", replace=job.overwrite, flag="--overwrite"
+        )
         run = job.run(
             progress=_progress(args),
             report=lambda line: print(line, flush=True),

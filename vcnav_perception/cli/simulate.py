@@ -125,6 +125,7 @@ def _simulate_observers(args: argparse.Namespace, sim: Any, scenario: Any, out: 
             )
         )
     if args.record:
+        OutputFolder(args.record, field="--record").claim("simulate --record")
         cam = scenario.camera
         # the recorded images' camera: the sensor's, if it lowers the resolution
         shot = cam.camera if cam.sensor is None else cam.sensor.camera_for(cam.camera)
@@ -154,6 +155,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     planner_name = sim.planner.name
     out = Path(args.out or f"vcnav-out/{scenario.name}-{planner_name}")
     folder = OutputFolder(out, field="--out")
+    folder.claim("simulate")  # before any work: never into another command's folder
     if sim.perception is None and args.perception:
         log.warning(
             "%s does not use a cone scan; --perception %s is not used",
