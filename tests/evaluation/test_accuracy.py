@@ -356,7 +356,8 @@ def test_cli_accuracy_on_a_recording_without_poses_names_the_flag(tmp_path, caps
 
 def test_cli_exact_reference_needs_a_scenario(tmp_path, capsys):
     (tmp_path / "seq").mkdir()
-    code, _, err = run_cli(capsys, "accuracy", str(tmp_path / "seq"), "--reference", "exact")
+    code, _, err = run_cli(capsys, "accuracy", str(tmp_path / "seq"), "--reference", "exact",
+                           "--out", str(tmp_path / "o"))  # fmt: skip
     assert code == 2 and "an exact reference needs the true meshes" in err
 
 
