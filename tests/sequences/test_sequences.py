@@ -932,3 +932,45 @@ def test_sequence_job_heading_error_names_the_words_and_the_numbers() -> None:
     words = " or ".join(repr(h) for h in HEADINGS)
     assert err.value.reason == f"must be {words} or 3 comma-separated numbers, got 'sideways'"
     assert sequence_job({"path": ".", "heading": "0,0,1"}).config.heading == (0.0, 0.0, 1.0)
+
+
+def test_a_damaged_frame_is_decoded_once_and_reported_only_by_us(tmp_path, capfd, monkeypatch):
+    """A folder of PNGs whose first frame is cut off and third damaged: each file is decoded
+    once (the size peek's decode is the frame's), stderr (file descriptor 2: libpng's and
+    OpenCV's own lines would land there) holds only vcnav's lines, and both frames are
+    invalid with their reason."""
+    from vcnav_perception.cli.commands import main
+    from vcnav_perception.sequences import base
+
+    folder = tmp_path / "pngs"
+    folder.mkdir()
+    rng = np.random.default_rng(1)
+    for i in range(4):
+        write_depth_png(folder / f"{i:06d}.png", rng.uniform(1, 3, (60, 80)).astype(np.float32),
+                        scale=1000)  # fmt: skip
+    first = (folder / "000000.png").read_bytes()
+    (folder / "000000.png").write_bytes(first[: len(first) // 2])
+    third = bytearray((folder / "000002.png").read_bytes())
+    third[len(third) // 2] ^= 0xFF
+    (folder / "000002.png").write_bytes(bytes(third))
+    decoded: dict[str, int] = {}
+    real = base.decode_image
+
+    def counted(path, *args, **kwargs):
+        decoded[Path(path).name] = decoded.get(Path(path).name, 0) + 1
+        return real(path, *args, **kwargs)
+
+    monkeypatch.setattr(base, "decode_image", counted)
+    out = tmp_path / "o"
+    capfd.readouterr()
+    code = main(["sequence", str(folder), "--intrinsics", INTRINSICS, "--depth-scale", "1000",
+                 "--no-plots", "--out", str(out)])  # fmt: skip
+    err = capfd.readouterr().err
+    assert code == 0, err
+    assert decoded == {f"{i:06d}.png": 1 for i in range(4)}
+    assert all(line.startswith("vcnav: ") for line in err.splitlines()), err
+    reasons = json.loads((out / "summary.json").read_text())["invalid_reasons"]
+    assert reasons == {
+        "cannot decode: truncated PNG (its IDAT chunk runs past the end of the file)": 1,
+        "cannot decode: damaged PNG (its IDAT chunk fails its CRC)": 1,
+    }

@@ -28,10 +28,13 @@ Errors are :class:`~vcnav_perception._shared.errors.InputError` naming the file.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import struct
-from collections.abc import Callable
+import threading
+import zlib
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -126,6 +129,62 @@ def _header_size(head: bytes, path: Path) -> tuple[int, int] | None:
     if head[:3] == b"\xff\xd8\xff":
         raise InputError("JPEG is lossy (8-bit, approximate values): not a depth image", file=path)
     raise InputError("cannot decode: not a PNG, PGM/PNM or TIFF file", file=path)
+
+
+def _check_png_chunks(data: bytes, path: Path) -> None:
+    """Refuse a PNG whose chunks do not add up before libpng sees it: cut off (a chunk that
+    runs past the end, no ``IEND``) or damaged (a critical chunk, ``IHDR``/``PLTE``/``IDAT``/
+    ``IEND``, whose CRC does not match). libpng reports these on stderr itself, beside
+    the frame's own message; checked here they get one message, naming the chunk (not its
+    byte: a sequence counts its invalid frames by reason).
+    The CRCs cost about 1/30 of the decode (zlib's ``crc32`` over the file once)."""
+    view = memoryview(data)
+    size = len(data)
+    pos = len(_PNG)
+    while pos + 12 <= size:
+        length, kind = struct.unpack_from(">I4s", data, pos)
+        name = kind.decode("latin-1")
+        end = pos + 12 + length
+        if end > size:
+            raise InputError(
+                f"cannot decode: truncated PNG (its {name} chunk runs past the end of the file)",
+                file=path,
+            )
+        if kind[0] < 0x61:  # upper case: a critical chunk, which libpng checks and refuses
+            (crc,) = struct.unpack_from(">I", data, pos + 8 + length)
+            if zlib.crc32(view[pos + 4 : pos + 8 + length]) != crc:
+                raise InputError(
+                    f"cannot decode: damaged PNG (its {name} chunk fails its CRC)", file=path
+                )
+        if kind == b"IEND":
+            return
+        pos = end
+    raise InputError("cannot decode: truncated PNG (the file ends before its IEND chunk)",
+                     file=path)  # fmt: skip
+
+
+_opencv_log = threading.Lock()
+_opencv_quiet = [0, 0]  # decodes under way, the log level they found
+
+
+@contextlib.contextmanager
+def _quiet_opencv() -> Iterator[None]:
+    """OpenCV's own log silenced while depth images decode (in any thread), then put back:
+    a file it cannot decode is reported once, by the package, naming the file (OpenCV
+    would print its own ``[ WARN:0@...] ... imdecode_`` / ``TIFF_Error`` lines beside)."""
+    logging = cv2.utils.logging
+    with _opencv_log:
+        if _opencv_quiet[0] == 0:
+            _opencv_quiet[1] = logging.getLogLevel()
+            logging.setLogLevel(logging.LOG_LEVEL_SILENT)
+        _opencv_quiet[0] += 1
+    try:
+        yield
+    finally:
+        with _opencv_log:
+            _opencv_quiet[0] -= 1
+            if _opencv_quiet[0] == 0:
+                logging.setLogLevel(_opencv_quiet[1])
 
 
 def _tiff_size(head: bytes, path: Path) -> tuple[int, int] | None:
@@ -413,8 +472,11 @@ def decode_image(path: str | Path, data: bytes | None = None) -> NDArray[Any]:
     shape = _header_size(data[:4096], p)
     if shape is not None:
         check_at_most(shape[0] * shape[1], limit, what="pixels", field="image size", file=p)
+    if data.startswith(_PNG):
+        _check_png_chunks(data, p)
     try:
-        raw = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+        with _quiet_opencv():
+            raw = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
     except cv2.error as exc:
         raise InputError(f"cannot decode ({str(exc).strip().splitlines()[-1]})", file=p) from exc
     if raw is None:

@@ -307,6 +307,10 @@ class Decoding:
         Another raw value meaning "no measurement" (7-Scenes: 65535).
     zero_source, scale_source : str
         Where ``zero`` and ``scale`` came from, for messages.
+    peeked : dict
+        What :meth:`peek` decoded before the frames are read (the sequence's size), by path:
+        the image or the error, handed to the first :meth:`read_file` of that path so that
+        no file is decoded (and no broken one reported) twice.
     """
 
     scale: float | None
@@ -316,6 +320,9 @@ class Decoding:
     invalid_raw: int | None = None
     zero_source: str = "default"
     scale_source: str = "default"
+    peeked: dict[Path, RawDepth | NDArray[np.float32] | Exception] = field(
+        default_factory=dict, compare=False, repr=False
+    )
 
     def depth(self, raw: NDArray[Any], source: str) -> NDArray[np.float32]:
         """Metres from a decoded raw image; :class:`FrameError` when it cannot be depth."""
@@ -372,9 +379,28 @@ class Decoding:
             np.copyto(z, np.float32(np.nan), where=low)
         return z
 
+    def peek(self, path: Path) -> RawDepth | NDArray[np.float32]:
+        """:meth:`read_file` ahead of the frames (for the sequence's size), kept (the image
+        or the error) for the frame's own :meth:`read_file`."""
+        try:
+            image = self._read_file(path)
+        except Exception as exc:
+            self.peeked[path] = exc
+            raise
+        self.peeked[path] = image
+        return image
+
     def read_file(self, path: Path) -> RawDepth | NDArray[np.float32]:
         """Decode one depth file (an image, or ``.npy``/``.npz`` float metres), as
-        :meth:`decode`."""
+        :meth:`decode`; a file :meth:`peek` decoded is not decoded again."""
+        kept = self.peeked.pop(path, None)
+        if isinstance(kept, Exception):
+            raise kept
+        if kept is not None:
+            return kept
+        return self._read_file(path)
+
+    def _read_file(self, path: Path) -> RawDepth | NDArray[np.float32]:
         suffix = path.suffix.lower()
         if suffix in (".npy", ".npz"):
             return self.decode(_load_array(path), str(path))
@@ -764,7 +790,7 @@ def nominal_camera(
     reasons = []
     for path in first_files[:PEEK_FRAMES]:
         try:
-            shape = decoding.read_file(path).shape
+            shape = decoding.peek(path).shape  # kept: each file is decoded once
             if cameras.fixed_shape is None:
                 cameras.fixed_by = path.name
             return cameras.for_shape(shape)
