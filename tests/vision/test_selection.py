@@ -14,6 +14,8 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from numpy.testing import assert_allclose, assert_array_equal
 
+from vcnav_perception.camera.pinhole import PinholeCamera
+from vcnav_perception.perception.depth import scan_depth
 from vcnav_perception.vision.cones import VisionCones, cone_frame
 from vcnav_perception.vision.scan import UNKNOWN_POLICIES, ConeScan
 from vcnav_perception.vision.selection import (
@@ -497,3 +499,91 @@ def test_predictive_fallback_takes_the_goal_ward_boundary_among_those_within_rho
         scan, cones, goal_direction=d[2], first_contact=contact, clearance=0.25
     )
     assert choice.run_start == 3  # 3.0 is more than rho short of 3.5
+
+
+def _window_wall_scan(cones, k, pillar_along, pillar_beside, rho):
+    """A depth scan (camera frame, heading +z) of a wall 2 m ahead with a 6-degree window
+    around the outermost cone's boundary ``k`` (its ray and its neighbours' rays do not
+    meet) and, inside the window, one measured point ``pillar_along`` m along boundary
+    ``k`` and ``pillar_beside`` m beside its ray, away from the axis (a pillar's edge).
+    Every boundary is blocked: the others by the wall on their rays, ``k`` by the pillar
+    within ``rho``.
+    Returns the scan, the outermost boundaries (M, 3) and the pillar's measured point."""
+    camera = PinholeCamera(160, 120, 100.0, 100.0, 79.5, 59.5)
+    frame = cone_frame([0.0, 0.0, 1.0], [0.0, -1.0, 0.0])
+    c = cones.count - 1
+    boundaries = cones.directions(frame)[c]
+    units = camera.pixel_directions
+    depth = np.full(camera.shape, 2.0, dtype=np.float32)
+    depth[units @ boundaries[k] >= np.cos(np.radians(6.0))] = np.inf  # the window
+    side = frame.axis - (frame.axis @ boundaries[k]) * boundaries[k]
+    side /= -np.linalg.norm(side)  # away from the axis, clear of the neighbours' segments
+    (u, v), _ = camera.project(pillar_along * boundaries[k] + pillar_beside * side)
+    row, col = round(float(v)), round(float(u))
+    point_ray = camera.pixel_rays[row, col]
+    depth[row, col] = pillar_along * boundaries[k][2]  # the pillar pixel: its point is near p
+    z = float(depth[row, col])
+    scan = scan_depth(depth, camera, cones, clearance=rho, clear_length=True)
+    return scan, boundaries, z * point_ray
+
+
+def test_predictive_fallback_measures_a_candidate_by_the_clearance_test_not_its_ray():
+    """Issue 20 (held-out clutter episode 21, collided with a pillar for both planners): a
+    boundary is blocked when a surface comes within ``rho`` of its segment, beside the ray
+    included, so its free length ends where the growing segment first comes within ``rho``
+    of that surface. Measured by its ray alone (``r = inf``: the ray passes the pillar's
+    edge) the fallback took it as the farthest way out and grazed the pillar."""
+    rho = 0.25
+    cones = VisionCones(half_angles_deg=(5, 10), height=3.0, boundaries=8)
+    k = 2
+    scan, boundaries, pillar = _window_wall_scan(cones, k, 1.5, 0.15, rho)
+    assert not scan.free.any()  # every boundary blocked: the fallback
+    assert scan.range[1, k] == np.inf  # the ray itself meets nothing
+    # the clear length along d_k: the segment's end first within rho of the pillar's point
+    along = float(pillar @ boundaries[k])
+    beside2 = float(pillar @ pillar - along**2)
+    expected = along - np.sqrt(rho**2 - beside2)
+    clear = scan.clear_length(boundaries, np.full(len(boundaries), cones.lengths[1]))
+    assert clear[k] == pytest.approx(expected, abs=1e-9)
+    assert 1.2 < clear[k] < 1.4
+    # the other boundaries end at the wall, ~1.78 m: the segment's end within rho of z = 2
+    others = np.delete(np.arange(8), k)
+    assert np.all(clear[others] > expected + rho)
+
+    def nothing_predicted(directions, lengths):
+        return np.full(len(directions), np.inf)
+
+    def predicted_on(j, at):
+        def contact(directions, lengths):
+            return np.where(np.isclose(directions @ boundaries[j], 1.0), at, np.inf)
+
+        return contact
+
+    goal = boundaries[k]  # the pillar-side boundary is also the goal-ward one
+    # read by the rays alone (the paper's fallback), boundary k is the farthest way out
+    assert select_direction(scan, cones, goal_direction=goal).run_start == k
+    for first_contact, expected_k in (
+        (nothing_predicted, {k - 1, k + 1}),
+        (predicted_on(k + 1, 1.0), {k - 1}),
+    ):
+        choice = select_direction(
+            scan, cones, goal_direction=goal, first_contact=first_contact, clearance=rho
+        )
+        assert choice.fallback
+        assert choice.run_start in expected_k  # not k: its free length is the pillar's
+        assert choice.run_start != k
+
+
+def test_clear_length_follows_the_scan_into_its_parent_frame():
+    """A depth scan expressed in the world (:meth:`ConeScan.in_parent`) answers the same
+    clear lengths for the same directions given in the world."""
+    rho = 0.25
+    cones = VisionCones(half_angles_deg=(5, 10), height=3.0, boundaries=8)
+    scan, boundaries, _ = _window_wall_scan(cones, 2, 1.5, 0.15, rho)
+    r = rotation_from_euler_deg([10.0, -20.0, 75.0])
+    moved = scan.in_parent(r)
+    lengths = np.full(len(boundaries), cones.lengths[1])
+    assert_allclose(
+        moved.clear_length(boundaries @ r.T, lengths), scan.clear_length(boundaries, lengths)
+    )
+    assert_allclose(moved.frame.axis, r @ scan.frame.axis, atol=ATOL)

@@ -71,15 +71,21 @@ class CameraPerception(Protocol):
         The :class:`DepthFrame` the camera takes at ``state`` and time ``t`` (with
         ``T_world_cam`` and ``timestamp``), also kept as ``frame``; its seconds as
         ``timings['render']``.
-    scan_frame(frame, state, *, ignore=None)
+    scan_frame(frame, state, *, ignore=None, clear_length=False)
         The world-frame :class:`ConeScan` of ``state`` read off a captured ``frame``;
         ``ignore`` (H, W) bool marks pixels whose points block nothing but still give
-        ``range`` (:func:`~vcnav_perception.perception.depth.scan_depth`); its seconds as
-        ``timings['scan']``.
+        ``range`` (:func:`~vcnav_perception.perception.depth.scan_depth`); with
+        ``clear_length`` the scan carries its ``clear_length`` (the predictive fallback
+        reads it); its seconds as ``timings['scan']``.
     """
 
     def capture(self, state: VehicleState, t: float) -> DepthFrame: ...
 
     def scan_frame(
-        self, frame: DepthFrame, state: VehicleState, *, ignore: NDArray[np.bool_] | None = None
+        self,
+        frame: DepthFrame,
+        state: VehicleState,
+        *,
+        ignore: NDArray[np.bool_] | None = None,
+        clear_length: bool = False,
     ) -> ConeScan: ...

@@ -64,6 +64,17 @@ Isolated dropouts at a sample
     ``O(P N)`` work, not ``O(P N M)``. Pixels are first culled exactly (a blocking point has
     ``r <= l_max + rho`` and ``gamma <= theta_max + asin(min(1, rho / r))``).
 
+Clear length (``clear_length=True``)
+    The predictive all-blocked fallback (:mod:`~vcnav_perception.vision.selection`) asks how
+    far along a direction ``d`` (a boundary, or the heading) the test above stays free: the
+    first arc length ``s`` at which a measured point comes within ``rho`` of the segment
+    ``0 .. s d``. A point first touches the growing segment at its end, so this is where a
+    sphere of radius ``rho`` swept along the ray first touches a point
+    (:func:`~vcnav_perception.world.geometry.swept_sphere_contact`), over the points the
+    neighbourhood test reads (ignored pixels left out, with ``unknown='near'`` the holes at
+    ``rho``), found only when asked. The bare ray range ``r`` misses a surface beside the
+    ray, within ``rho``, that blocks the boundary.
+
 Unknown boundaries
     A boundary whose direction has ``d_z <= 0``, whose pixel is off the image or whose own
     sample is invalid (a hole, or a dropout without a valid neighbour: "Isolated dropouts at
@@ -156,8 +167,8 @@ from ..camera.pinhole import (
 from ..camera.rendering import DepthRenderer, apply_depth_limits, check_limits
 from ..camera.sensors import AxialNoise, SensorChain, SensorModel
 from ..vision.cones import ConeFrame, VisionCones, cone_frame
-from ..vision.scan import ConeScan, check_scan_options
-from ..world.geometry import unit_vector
+from ..vision.scan import ClearLength, ConeScan, check_scan_options
+from ..world.geometry import swept_sphere_contact, unit_vector
 from ..world.kinematics import VehicleState
 from ..world.obstacles import ObstacleSet
 from .arcs import points_blocked
@@ -747,13 +758,15 @@ def _scan(
     region: tuple[int, int, int, int] | None = None,
     near_range: float = 0.0,
     levels: TileLevels | None = None,
+    with_clear_length: bool = False,
 ) -> ConeScan:
     """:func:`scan_depth` on checked inputs, in a given camera-frame cone frame (``pixels``,
     when given, are this frame's). 16-bit integers are converted where they are read: the
     boundaries' pixels, and at ``rho > 0`` the pixels in reach, found on the integers with
     the thresholds kept in ``reach`` (without it, with ``ignore`` or with ``unknown='near'``,
     the whole image). ``region``: only pixels there can block (a scan-only frame's window,
-    see :func:`_pixels_blocked`)."""
+    see :func:`_pixels_blocked`). ``with_clear_length``: the scan carries its
+    :data:`~vcnav_perception.vision.scan.ClearLength` (at ``rho > 0``; it keeps the image)."""
     near = unknown == "near" and 0.0 < rho < max(near_range, min_range)
     if isinstance(z, RawDepth) and (ignore is not None or near or (rho > 0.0 and reach is None)):
         z = z.metres()
@@ -786,7 +799,63 @@ def _scan(
                 max_range, reach, region, levels,
             )  # fmt: skip
         known |= blocked
-    return ConeScan.from_measurements(blocked, range_m, known, frame, unknown)
+    clear_length = None
+    if with_clear_length and rho > 0.0:
+        clear_length = _clear_length_of(z, camera, rho, near, min_range, max_range, region)
+    return ConeScan.from_measurements(blocked, range_m, known, frame, unknown, clear_length)
+
+
+#: Points per chunk of :func:`_points_clear_length` (bounds its (K, chunk) arrays).
+_CLEAR_CHUNK = 8192
+
+
+def _points_clear_length(
+    points: FloatArray, directions: FloatArray, lengths: FloatArray, rho: float
+) -> FloatArray:
+    """The first arc length ``s`` in ``[0, lengths]`` at which a point of ``points`` (P, 3),
+    m from the apex, comes within ``rho`` of the segment ``0 .. s d`` of each unit
+    ``directions`` (K, 3) : (K,) m, ``inf`` when none does up to ``lengths`` (K,). A point
+    first touches the growing segment at its end, so this is the swept sphere of radius
+    ``rho`` along the ray (:func:`~vcnav_perception.world.geometry.swept_sphere_contact`)."""
+    out = np.full(len(directions), np.inf)
+    for first in range(0, len(points), _CLEAR_CHUNK):
+        chunk = points[first : first + _CLEAR_CHUNK]
+        radii = np.full(len(chunk), rho)
+        contact = swept_sphere_contact(np.zeros(3), directions, chunk, radii)
+        out = np.minimum(out, contact.min(axis=-1))
+    return np.where(out <= lengths, out, np.inf)
+
+
+def _clear_length_of(
+    z: NDArray[Any] | RawDepth,
+    camera: PinholeCamera,
+    rho: float,
+    near: bool,
+    min_range: float,
+    max_range: float,
+    region: tuple[int, int, int, int] | None,
+) -> ClearLength:
+    """The scan's :data:`~vcnav_perception.vision.scan.ClearLength` (directions in the camera
+    frame): the neighbourhood test's measured points (``z`` as the test reads it: ignored
+    pixels at ``+inf``; with ``near`` the holes at z-depth ``rho``), found when asked, for
+    the reach ``max(lengths) + rho``."""
+
+    def clear_length(directions: FloatArray, lengths: FloatArray) -> FloatArray:
+        d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+        span = np.broadcast_to(np.asarray(lengths, dtype=np.float64), (len(d),))
+        if len(d) == 0:
+            return np.empty(0)
+        image = z.metres() if isinstance(z, RawDepth) else z
+        lo = min_range
+        if near:
+            image = _holes_as_near(np.asarray(image), rho, min_range, region)
+            lo = min(min_range, rho)
+        reach = float(span.max()) + rho
+        _, idx, r_idx = _in_reach(image, camera, reach, lo, max_range, None, region)
+        points = camera.pixel_directions.reshape(-1, 3)[idx] * r_idx[:, None]
+        return _points_clear_length(points, d, span, rho)
+
+    return clear_length
 
 
 class DepthScanner:
@@ -858,6 +927,7 @@ class DepthScanner:
         depth_scale: float | None = None,
         ignore: ArrayLike | None = None,
         near_range: float = 0.0,
+        clear_length: bool = False,
     ) -> ConeScan:
         """The scan of one image (the parameters are :func:`scan_depth`'s)."""
         camera = self.camera
@@ -887,6 +957,7 @@ class DepthScanner:
         return _scan(
             z, camera, self.cones, frame, rho, unknown, self.sampling, lo, hi, mask, pixels,
             self._reach, near_range=near, levels=tile_levels(camera),
+            with_clear_length=clear_length,
         )  # fmt: skip
 
 
@@ -905,6 +976,7 @@ def scan_depth(
     depth_scale: float | None = None,
     ignore: ArrayLike | None = None,
     near_range: float = 0.0,
+    clear_length: bool = False,
 ) -> ConeScan:
     """Scan the vision cones in a z-depth image (the module docstring has the method).
 
@@ -942,6 +1014,11 @@ def scan_depth(
         Pixels whose surface points block no boundary (``prediction: tracked | oracle``
         leaves out the points a predicted obstacle extent covers; the prediction tests
         them instead). They are still measured: ``range`` reads them.
+    clear_length : bool
+        At ``clearance > 0``: the scan carries :attr:`ConeScan.clear_length
+        <vcnav_perception.vision.scan.ConeScan>`, the free length the same test gives
+        along any direction from the apex (module docstring, "Clear length"); it keeps a
+        reference to the image.
 
     Returns
     -------
@@ -976,6 +1053,7 @@ def scan_depth(
     return scanner.scan(
         depth, heading_cam, clearance, unknown=unknown, min_range=min_range, max_range=max_range,
         depth_scale=depth_scale, ignore=ignore, near_range=near_range,
+        clear_length=clear_length,
     )  # fmt: skip
 
 
@@ -1178,10 +1256,18 @@ class DepthPerception:
         return pixels if same and frame.camera is self.camera else None
 
     def scan_frame(
-        self, frame: DepthFrame, state: VehicleState, *, ignore: BoolArray | None = None
+        self,
+        frame: DepthFrame,
+        state: VehicleState,
+        *,
+        ignore: BoolArray | None = None,
+        clear_length: bool = False,
     ) -> ConeScan:
         """The world-frame cone scan of ``state`` read off ``frame`` (one :meth:`capture`d
-        at ``state``); ``ignore`` (H, W) bool as in :func:`scan_depth`."""
+        at ``state``); ``ignore`` (H, W) bool as in :func:`scan_depth`; ``clear_length``:
+        the scan carries the clearance test's free length along any direction
+        (:attr:`ConeScan.clear_length <vcnav_perception.vision.scan.ConeScan>`, for the
+        predictive fallback; at ``clearance > 0``)."""
         t0 = time.perf_counter()
         if frame.depth is None or frame.T_world_cam is None:
             raise InputError("needs a depth image with a pose", field="frame")
@@ -1212,6 +1298,7 @@ class DepthPerception:
             # a scan-only frame: no pixel outside the window's cone can block
             region=None if window is None else window.bounds or (0, 0, 0, 0),
             near_range=0.0 if self.sensor is None else self.sensor.min_range,
+            with_clear_length=clear_length,
         )
         self.timings["scan"] = time.perf_counter() - t0
         return scan.in_parent(r_wc)

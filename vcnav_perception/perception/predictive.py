@@ -346,7 +346,7 @@ class PredictivePerception:
                 )
         t2 = time.perf_counter()
         if measured is None:  # a camera backend: one scan, of the image with ignore
-            measured = base.scan_frame(frame, state, ignore=ignore)
+            measured = base.scan_frame(frame, state, ignore=ignore, clear_length=True)
             sensed["scan"] = base.timings.get("scan", time.perf_counter() - t2)
         elif frame is not None and ignore is not None and np.any(ignore):
             measured = self._rescan(frame, state, measured, ignore)
@@ -383,6 +383,7 @@ class PredictivePerception:
             min_range=getattr(base, "min_range", 0.0),
             max_range=getattr(base, "max_range", np.inf),
             ignore=ignore,
+            clear_length=True,
         )
         return scan.in_parent(r_wc)
 
@@ -401,5 +402,10 @@ class PredictivePerception:
         contact[contact > self.cones.lengths[:, None] + self.clearance] = np.inf
         range_m = np.where(measured.known, np.fmin(measured.range, contact), np.nan)
         return ConeScan.from_measurements(
-            measured.blocked_measured, range_m, measured.known, measured.frame, measured.unknown
+            measured.blocked_measured,
+            range_m,
+            measured.known,
+            measured.frame,
+            measured.unknown,
+            measured.clear_length,
         )

@@ -13,9 +13,10 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..vision.cones import VisionCones, cone_frame
-from ..vision.scan import ConeScan, check_scan_options
+from ..vision.scan import ClearLength, ConeScan, check_scan_options
 from ..world.geometry import segment_point_distance, swept_sphere_contact
 from ..world.kinematics import VehicleState
 from ..world.obstacles import ObstacleSet
@@ -61,6 +62,28 @@ class SpherePerception:
                 range_m = swept_sphere_contact(state.position, directions, c, r).min(axis=-1)
                 range_m[range_m > self.cones.lengths[:, None] + self.clearance] = np.inf
         known = np.ones(shape, dtype=bool)
-        out = ConeScan.from_measurements(blocked, range_m, known, frame, self.unknown)
+        clear_length = self._clear_length(state.position, t)
+        out = ConeScan.from_measurements(blocked, range_m, known, frame, self.unknown, clear_length)
         self.timings = {"scan": time.perf_counter() - t0}
         return out
+
+    def _clear_length(self, position: NDArray[np.float64], t: float) -> ClearLength:
+        """The scan's clear length: where a segment from ``position`` along each direction
+        first comes within ``rho`` of a covering sphere (the swept sphere of radius
+        ``rho``, :func:`swept_sphere_contact` on radii ``R_j + rho``), ``inf`` past its
+        length."""
+        origin = np.array(position, dtype=np.float64)
+        centers = self.obstacles.sphere_centers(t) if len(self.obstacles) else np.empty((0, 3))
+        radii = self.obstacles.radii + self.clearance if len(self.obstacles) else np.empty(0)
+
+        def clear_length(
+            directions: NDArray[np.float64], lengths: NDArray[np.float64]
+        ) -> NDArray[np.float64]:
+            d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+            span = np.broadcast_to(np.asarray(lengths, dtype=np.float64), (len(d),))
+            if len(centers) == 0:
+                return np.full(len(d), np.inf)
+            first = swept_sphere_contact(origin, d, centers, radii).min(axis=-1)
+            return np.where(first <= span, first, np.inf)
+
+        return clear_length

@@ -418,6 +418,7 @@ def merge_blocked(scan: ConeScan, blocked: ArrayLike) -> ConeScan:
         scan.known | extra,
         scan.frame,
         scan.unknown,
+        scan.clear_length,
     )
 
 

@@ -14,10 +14,16 @@ boundaries were defined in:
 A :class:`ConeScan` stores ``free`` (the unknown boundaries folded in by the chosen policy:
 ``blocked``, the default and safe, or ``free``), ``known`` and ``range``;
 ``blocked_measured`` is derived (``known & ~free``).
+
+A scan may also carry ``clear_length`` (:data:`ClearLength`): how far along any direction
+from the apex the same clearance test stays free, on the surfaces the scan measured (a
+depth scan's points in reach, a sphere scan's spheres). Computed only when asked (the
+predictive all-blocked fallback asks, :mod:`~vcnav_perception.vision.selection`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -27,7 +33,13 @@ from numpy.typing import NDArray
 from .._shared.errors import InputError, one_of
 from .cones import ConeFrame
 
-__all__ = ["UNKNOWN_POLICIES", "ConeScan", "check_scan_options"]
+__all__ = ["UNKNOWN_POLICIES", "ClearLength", "ConeScan", "check_scan_options"]
+
+#: ``clear_length(directions (K, 3), lengths (K,)) -> (K,)`` m: the first arc length ``s``
+#: in ``[0, lengths]`` at which a measured surface comes within the clearance ``rho`` of the
+#: apex's segment ``0 .. s d`` (``inf`` when none does up to ``lengths``); directions are
+#: unit vectors in the coordinates of the scan frame's parent.
+ClearLength = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
 
 UnknownPolicy = Literal["blocked", "free", "near"]
 #: How unknown boundaries count: ``blocked`` (default), ``free``, or ``near``: blocked,
@@ -63,6 +75,9 @@ class ConeScan:
         Frame of the boundaries (world for ``spheres``/``rays``, the camera for a depth scan).
     unknown : {'blocked', 'free', 'near'}
         How unknown boundaries were folded into ``free`` (``near`` folds them as blocked).
+    clear_length : ClearLength, optional
+        The clearance test's free length along any direction (module docstring); ``None``
+        when the backend gives none.
     """
 
     free: NDArray[np.bool_]
@@ -70,6 +85,7 @@ class ConeScan:
     known: NDArray[np.bool_]
     frame: ConeFrame
     unknown: str = "blocked"
+    clear_length: ClearLength | None = None
 
     @classmethod
     def from_measurements(
@@ -79,6 +95,7 @@ class ConeScan:
         known: NDArray[np.bool_],
         frame: ConeFrame,
         unknown: UnknownPolicy | str = "blocked",
+        clear_length: ClearLength | None = None,
     ) -> ConeScan:
         """Build a scan from measured ``blocked`` and ``known`` masks (unknown folded in here)."""
         if unknown not in UNKNOWN_POLICIES:
@@ -87,7 +104,14 @@ class ConeScan:
         blocked = np.asarray(blocked, dtype=bool)
         free = (known & ~blocked) | (~known & (unknown == "free"))
         rng = np.where(known, np.asarray(range_m, dtype=np.float64), np.nan)
-        return cls(free=free, range=rng, known=known, frame=frame, unknown=str(unknown))
+        return cls(
+            free=free,
+            range=rng,
+            known=known,
+            frame=frame,
+            unknown=str(unknown),
+            clear_length=clear_length,
+        )
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -114,10 +138,21 @@ class ConeScan:
 
     def in_parent(self, rotation: NDArray[np.float64]) -> ConeScan:
         """The same scan with its frame expressed in another frame (``v' = R v``)."""
+        r = np.asarray(rotation, dtype=np.float64)
+        clear_length = self.clear_length
+        if clear_length is not None:
+            inner = clear_length
+
+            def clear_length(
+                directions: NDArray[np.float64], lengths: NDArray[np.float64]
+            ) -> NDArray[np.float64]:
+                return inner(np.asarray(directions, dtype=np.float64) @ r, lengths)  # R^T d
+
         return ConeScan(
             free=self.free,
             range=self.range,
             known=self.known,
-            frame=self.frame.rotated(rotation),
+            frame=self.frame.rotated(r),
             unknown=self.unknown,
+            clear_length=clear_length,
         )

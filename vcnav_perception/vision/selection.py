@@ -44,14 +44,24 @@ candidate ``d`` — the outermost cone's boundaries ``d_k`` and the held heading
 how far the vehicle gets along it, flown at ``v_avoid``, before anything known comes within
 ``rho``:
 
-    free(d) = min( s_pred(d), max(r(d) - rho, 0) )
+    free(d) = min( s_pred(d), m(d) )
 
 ``s_pred(d)`` the first arc length in ``[0, l_N]`` at which a predicted extent comes within
 ``rho`` of ``P + s d`` at ``tau = s / v_avoid`` (``inf`` if none does; the ``first_contact``
 argument, :meth:`Prediction.first_contact
-<vcnav_perception.prediction.moving_spheres.Prediction.first_contact>`), ``r(d)`` the measured
-range (``nan`` counts as 0; for ``a``, which no boundary ray measures, the nearest surface
-the innermost cone measures around it). It holds the heading when ``free(a)`` is larger
+<vcnav_perception.prediction.moving_spheres.Prediction.first_contact>`). ``m(d)`` is the
+measured free length, by the same clearance test that blocks a boundary: a boundary is
+blocked when a measured surface comes within ``rho`` of its segment, not only on its ray,
+so a surface beside the ray, within ``rho``, ends the free length where the growing
+segment ``P .. P + s d`` first comes within ``rho`` of it. With the scan's
+:attr:`~vcnav_perception.vision.scan.ConeScan.clear_length` (the ``depth`` backend's
+measured points, the ``spheres`` backend's spheres) that is
+``m(d) = min(clear(d), max(r(d) - rho, 0))`` for a boundary (``clear(d)`` the clear length
+up to ``l_N``, ``r(d)`` its own sample's range, whose surface the scan also tests;
+``nan`` counts as 0) and ``m(a) = clear(a)`` for the heading. A scan without it (the
+``rays`` backend) has only the rays: ``m(d) = max(r(d) - rho, 0)``, and for ``a``, which no
+boundary ray measures, the nearest surface the innermost cone measures around it, minus
+``rho``. It holds the heading when ``free(a)`` is larger
 than every boundary's, or when no boundary's differs from another's and ``free(a)`` is as
 large (the paper's rule's "no side is better"); else it turns to a boundary with the
 largest ``free`` to within ``rho`` (the clearance the whole test works at: free lengths
@@ -237,16 +247,20 @@ def _predictive_fallback(
     closeness: Callable[[NDArray[np.float64]], NDArray[np.float64]],
 ) -> DirectionChoice:
     """The all-blocked fallback with a prediction: the candidate (outermost boundaries, held
-    heading) with the largest ``free(d) = min(s_pred(d), max(r(d) - rho, 0))`` (module
-    docstring)."""
+    heading) with the largest ``free(d) = min(s_pred(d), m(d))`` (module docstring)."""
     c = cones.count - 1
     frame = scan.frame
     boundaries = cones.directions(frame)[c]  # (M, 3)
     candidates = np.vstack([boundaries, frame.axis[None, :]])  # (M + 1, 3), heading last
     ranges = np.nan_to_num(scan.range[c], nan=0.0, posinf=np.inf)
-    around = np.nan_to_num(scan.range[0], nan=0.0, posinf=np.inf).min()
-    measured = np.maximum(np.append(ranges, around) - clearance, 0.0)
     lengths = np.full(len(candidates), float(cones.lengths[c]))
+    if scan.clear_length is None:  # the rays only
+        around = np.nan_to_num(scan.range[0], nan=0.0, posinf=np.inf).min()
+        measured = np.maximum(np.append(ranges, around) - clearance, 0.0)
+    else:  # the clearance test along each candidate, and each boundary's own sample
+        clear = np.asarray(scan.clear_length(candidates, lengths), dtype=np.float64)
+        sample = np.append(np.maximum(ranges - clearance, 0.0), np.inf)
+        measured = np.minimum(clear, sample)
     predicted = np.asarray(first_contact(candidates, lengths), dtype=np.float64)
     free = np.minimum(predicted, measured)
     ahead, sides = free[-1], free[:-1]
