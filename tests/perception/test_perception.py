@@ -165,6 +165,22 @@ def test_spheres_far_obstacle_leaves_everything_free():
     assert empty.free.all() and empty.shape == CONES.shape
 
 
+def test_spheres_clear_length_ends_where_the_swept_clearance_meets_a_sphere_beside_the_ray():
+    """The spheres scan's clear length along a direction: where the segment from the apex
+    first comes within ``rho`` of a covering sphere. A sphere of radius 0.5 m whose centre
+    is 0.6 m beside the axis, 3 m out: the axis ray misses it (``range`` sees nothing
+    there), the clearance test does not: ``s = 3 - sqrt((R + rho)^2 - 0.6^2)``."""
+    obstacle = _obstacle(make_primitive("sphere"), [3.0, 0.6, 0.0], scale=0.5)
+    scan = SpherePerception(ObstacleSet([obstacle]), CONES, RHO).scan(
+        _state([0, 0, 0], [1, 0, 0]), 0.0
+    )
+    reach = obstacle.radius + RHO
+    axis, away = np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, -1.0, 0.0]])
+    assert_allclose(scan.clear_length(axis, np.array([5.0])), [3.0 - np.sqrt(reach**2 - 0.36)])
+    assert np.isposinf(scan.clear_length(axis, np.array([2.0]))).all()  # beyond the length
+    assert np.isposinf(scan.clear_length(away, np.array([5.0]))).all()
+
+
 # --------------------------------------------------------------------------- analytic: rays
 @pytest.mark.parametrize("rho", [0.0, RHO])
 def test_rays_on_axis_icosphere_matches_the_true_sphere_within_mesh_deviation(rho):

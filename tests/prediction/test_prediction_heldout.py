@@ -37,3 +37,26 @@ def test_held_out_episode_is_flown_without_collision(index, planner):
     summary = simulate(scenario, planner).summary
     assert summary["outcome"] == "reached", summary
     assert summary["min_clearance_m"] > 0.0
+
+
+CLUTTERED = GeneratorConfig(
+    crowd=(0, 3), crossers=(1, 2), speed=(0.5, 1.0),
+    clutter=("corridor", "pillars", "furnished"), sensor="d435",
+)  # fmt: skip
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("planner", ["vcone", "vcone-modified"])
+def test_held_out_clutter_episode_21_is_flown_without_collision(planner):
+    """Held-out clutter episode 21 (``vcnav generate --seed 3 --first 21 --crowd 0,3
+    --crossers 1,2 --speed 0.5,1 --clutter corridor,pillars,furnished --sensor d435``):
+    every boundary blocked, both planners flew the predictive fallback onto a boundary
+    whose ray passed beside pillar1, within ``rho``, and hit it (clearance -0.214 m),
+    until the fallback measured each candidate by the clearance test along it, not by its
+    ray (vision/selection.py)."""
+    generated = generate_scenario(episode_seed(3, 21), CLUTTERED, name=episode_name(3, 21))
+    scenario = generated.scenario().with_overrides(perception="depth", prediction="tracked")
+    summary = simulate(scenario, planner).summary
+    assert summary["outcome"] == "reached", summary
+    assert summary["collisions"] == 0
+    assert summary["min_clearance_m"] > 0.0
