@@ -30,7 +30,7 @@ from vcnav_perception.perception.rays import RayPerception
 from vcnav_perception.perception.spheres import SpherePerception
 from vcnav_perception.vision.cones import VisionCones, cone_frame
 from vcnav_perception.vision.scan import ConeScan
-from vcnav_perception.world.geometry import segment_point_distance
+from vcnav_perception.world.geometry import segment_point_distance, swept_sphere_contact
 from vcnav_perception.world.kinematics import VehicleState
 from vcnav_perception.world.obstacles import (
     ConstantVelocity,
@@ -1132,3 +1132,34 @@ def test_tile_minima_of_a_region_are_those_of_the_whole_image(region):
     ).ravel()
     np.testing.assert_array_equal(depth_module._tile_minima(ranges, tiles, region), whole)
     np.testing.assert_array_equal(depth_module._tile_minima(ranges, tiles, None), whole)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_clear_length_is_the_swept_clearance_over_every_measured_point(seed):
+    """The depth scan's clear length (``clear_length=True``) equals the brute-force first
+    contact of a sphere of radius ``rho`` swept along each direction against every measured
+    point of the image (no tile culled wrongly), ``inf`` past the asked length; and the
+    scan blocks a boundary exactly when its clear length (or its own sample) is within it."""
+    rng = np.random.default_rng(seed)
+    cam = PinholeCamera(48, 36, 30.0, 30.0, 23.5, 17.5)
+    cones = VisionCones(half_angles_deg=(5, 15, 25), height=2.5, boundaries=24)
+    depth = rng.uniform(0.4, 4.0, cam.shape).astype(np.float32)
+    depth[rng.random(cam.shape) < 0.7] = np.inf  # sparse points
+    rho = float(rng.uniform(0.05, 0.3))
+    scan = scan_depth(depth, cam, cones, clearance=rho, clear_length=True)
+    directions = np.vstack([cones.directions(scan.frame).reshape(-1, 3), scan.frame.axis])
+    lengths = np.append(np.repeat(cones.lengths, cones.boundaries), cones.lengths[-1])
+    points = (depth[..., None] * cam.pixel_rays).reshape(-1, 3)
+    points = points[np.isfinite(points).all(axis=1)]
+    points = points[np.linalg.norm(points, axis=1) <= cones.max_length + rho]
+    brute = swept_sphere_contact(np.zeros(3), directions, points, np.full(len(points), rho))
+    brute = brute.min(axis=-1) if len(points) else np.full(len(directions), np.inf)
+    expected = np.where(brute <= lengths, brute, np.inf)
+    got = scan.clear_length(directions, lengths)
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)
+    n, m = cones.shape
+    own = np.nan_to_num(scan.range, nan=0.0) <= cones.lengths[:, None] + rho
+    by_points = np.isfinite(got[:-1]).reshape(n, m)
+    np.testing.assert_array_equal(scan.blocked, own | by_points)
+    assert scan_depth(depth, cam, cones, clearance=rho).clear_length is None  # only if asked

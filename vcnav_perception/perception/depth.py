@@ -168,7 +168,7 @@ from ..camera.rendering import DepthRenderer, apply_depth_limits, check_limits
 from ..camera.sensors import AxialNoise, SensorChain, SensorModel
 from ..vision.cones import ConeFrame, VisionCones, cone_frame
 from ..vision.scan import ClearLength, ConeScan, check_scan_options
-from ..world.geometry import swept_sphere_contact, unit_vector
+from ..world.geometry import unit_vector
 from ..world.kinematics import VehicleState
 from ..world.obstacles import ObstacleSet
 from .arcs import points_blocked
@@ -805,24 +805,57 @@ def _scan(
     return ConeScan.from_measurements(blocked, range_m, known, frame, unknown, clear_length)
 
 
-#: Points per chunk of :func:`_points_clear_length` (bounds its (K, chunk) arrays).
-_CLEAR_CHUNK = 8192
-
-
 def _points_clear_length(
-    points: FloatArray, directions: FloatArray, lengths: FloatArray, rho: float
+    ranges: FloatArray,
+    camera: PinholeCamera,
+    directions: FloatArray,
+    lengths: FloatArray,
+    rho: float,
 ) -> FloatArray:
-    """The first arc length ``s`` in ``[0, lengths]`` at which a point of ``points`` (P, 3),
-    m from the apex, comes within ``rho`` of the segment ``0 .. s d`` of each unit
-    ``directions`` (K, 3) : (K,) m, ``inf`` when none does up to ``lengths`` (K,). A point
-    first touches the growing segment at its end, so this is the swept sphere of radius
-    ``rho`` along the ray (:func:`~vcnav_perception.world.geometry.swept_sphere_contact`)."""
-    out = np.full(len(directions), np.inf)
-    for first in range(0, len(points), _CLEAR_CHUNK):
-        chunk = points[first : first + _CLEAR_CHUNK]
-        radii = np.full(len(chunk), rho)
-        contact = swept_sphere_contact(np.zeros(3), directions, chunk, radii)
-        out = np.minimum(out, contact.min(axis=-1))
+    """The first arc length ``s`` in ``[0, lengths]`` at which a measured point (pixel ``i``'s
+    unit ray times ``ranges[i]``, m; ``ranges`` (H * W,) with ``inf`` where no point is)
+    comes within ``rho`` of the segment ``0 .. s d`` of each unit ``directions`` (K, 3) :
+    (K,) m, ``inf`` when none does up to ``lengths`` (K,).
+
+    A point first touches the growing segment at its end: at ``s = t - sqrt(rho^2 - h^2)``
+    (``t = r cos gamma`` along ``d``, ``h = r sin gamma`` beside it; never when
+    ``h > rho``), the swept sphere of radius ``rho`` along the ray
+    (:func:`~vcnav_perception.world.geometry.swept_sphere_contact`). ``h <= rho`` needs
+    ``gamma <= asin(rho / r)`` (and ``gamma < 90`` degrees: behind the apex a point is ``r >
+    rho`` from the segment), so only the pixel tiles (:func:`.tiles.pixel_tiles`) whose
+    bounding cone comes within ``asin(rho / r_tile)`` of ``d`` (``r_tile`` their nearest
+    point) are read: an exact cull. A point within ``rho`` of the apex gives 0 everywhere."""
+    k = len(directions)
+    out = np.full(k, np.inf)
+    finite = np.isfinite(ranges)
+    if k == 0 or not np.any(finite):
+        return out
+    if float(ranges[finite].min()) <= rho:
+        return np.zeros(k)
+    tiles = pixel_tiles(camera)
+    n = ranges.size
+    pixels = np.where(tiles.pixels < 0, n, tiles.pixels)  # padding reads the inf appended
+    r_pad = np.append(ranges, np.inf)
+    units = np.vstack([camera.pixel_directions.reshape(-1, 3), np.zeros((1, 3))])
+    tile_r = r_pad[pixels].min(axis=1)
+    occupied = np.flatnonzero(np.isfinite(tile_r))
+    pixels = pixels[occupied]
+    alpha = np.arcsin(np.minimum(1.0, rho / tile_r[occupied]))
+    reach = np.cos(np.minimum(tiles.radii[occupied] + alpha, np.pi))
+    near = tiles.centers[occupied] @ directions.T >= reach[:, None]  # (tiles, K)
+    for j in range(k):
+        p = pixels[near[:, j]].ravel()
+        p = p[np.isfinite(r_pad[p])]
+        if p.size == 0:
+            continue
+        r = r_pad[p]
+        cos = units[p] @ directions[j]
+        t = r * cos
+        beside2 = np.maximum(r * r - t * t, 0.0)
+        touching = (beside2 <= rho * rho) & (cos > 0.0)
+        if np.any(touching):
+            s_j = t[touching] - np.sqrt(rho * rho - beside2[touching])
+            out[j] = max(float(s_j.min()), 0.0)
     return np.where(out <= lengths, out, np.inf)
 
 
@@ -852,8 +885,9 @@ def _clear_length_of(
             lo = min(min_range, rho)
         reach = float(span.max()) + rho
         _, idx, r_idx = _in_reach(image, camera, reach, lo, max_range, None, region)
-        points = camera.pixel_directions.reshape(-1, 3)[idx] * r_idx[:, None]
-        return _points_clear_length(points, d, span, rho)
+        ranges = np.full(camera.shape[0] * camera.shape[1], np.inf)
+        ranges[idx] = r_idx
+        return _points_clear_length(ranges, camera, d, span, rho)
 
     return clear_length
 
