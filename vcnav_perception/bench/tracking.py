@@ -68,6 +68,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from .._shared.resources import resolve_all
 from ..batch.executor import run_tasks
@@ -439,6 +440,152 @@ def clutter_rows(
     return rows, summary
 
 
+# --------------------------------------------------------------------------- consistency
+#: Noise settings of the tracker before issue 20's item 6 (``consistency`` replays them).
+OLD_NOISE: dict[str, float] = {
+    "measurement_std": 0.1,
+    "measurement_std_per_m2": 0.0,
+    "accel_psd": 0.01,
+}
+
+
+class _FrameRecorder:
+    """Keeps every frame of a flight with the truth at its time, for offline replays."""
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        self.frames: list[tuple[DepthFrame, np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def __call__(self, record: StepRecord) -> None:
+        image = record.frame
+        if image is None or image.depth is None or image.T_world_cam is None:
+            return
+        obstacles, t = self.scenario.obstacles, record.time
+        frame = DepthFrame(np.array(image.depth, copy=True), image.camera, image.T_world_cam, t)
+        self.frames.append(
+            (frame, obstacles.sphere_centers(t), obstacles.velocities(t), obstacles.radii)
+        )
+
+
+def _normalised_errors(
+    config: TrackerConfig,
+    frames: Sequence[tuple[DepthFrame, np.ndarray, np.ndarray, np.ndarray]],
+    moving: np.ndarray,
+    match_distance: float = 0.5,
+) -> dict[str, list[float]]:
+    """Replay ``frames`` through a tracker with ``config``: per-axis errors of the reported
+    (moving) tracks matched to moving obstacles over their 1-sigma, and each whole view's
+    centre error with its range (for the measurement-noise model)."""
+    tracker = Tracker(config)
+    out: dict[str, list[float]] = {"pos": [], "vel": [], "meas": [], "range": [], "scatter": []}
+    for frame, centers, velocities, radii in frames:
+        tracks = tracker.update(frame)
+        c, v, r = centers[moving], velocities[moving], radii[moving]
+        det = tracker.detections
+        if det is not None and len(det) and len(c):
+            whole = ~det.surface & ~det.truncated
+            gap = np.linalg.norm(det.centers[whole, None, :] - c[None, :, :], axis=2)
+            if gap.size:
+                rows, cols = linear_sum_assignment(gap)
+                ok = gap[rows, cols] <= 0.5 * r[cols]
+                cam = frame.T_world_cam[:3, 3]  # type: ignore[index]
+                for i, j in zip(rows[ok], cols[ok], strict=True):
+                    out["meas"].extend((det.centers[whole][i] - c[j]).tolist())
+                    out["range"].extend([float(np.linalg.norm(c[j] - cam))] * 3)
+                    if det.scatter is not None:
+                        out["scatter"].extend([float(det.scatter[whole][i])] * 3)
+        rep = np.flatnonzero(tracks.reported)
+        if len(rep) == 0 or len(c) == 0:
+            continue
+        dist = np.linalg.norm(tracks.positions[rep, None, :] - c[None, :, :], axis=2)
+        gate = match_distance + r[None, :]
+        rows, cols = linear_sum_assignment(np.where(dist <= gate, dist, 1e6))
+        ok = dist[rows, cols] <= gate[0, cols]
+        rows, cols = rep[rows[ok]], cols[ok]
+        sp, sv = tracks.position_std[rows, None], tracks.velocity_std[rows, None]
+        out["pos"].extend(((tracks.positions[rows] - c[cols]) / sp).ravel().tolist())
+        out["vel"].extend(((tracks.velocities[rows] - v[cols]) / sv).ravel().tolist())
+    return out
+
+
+def _consistency_flight(task: tuple[str | Path, str, str]) -> list[dict[str, Any]]:
+    """One closed-loop tracked flight ``(scenario, planner, sensor)`` (current settings),
+    its frames replayed with the old and the current noise settings."""
+    path, planner, sensor = task
+    sc = load_scenario(path).with_overrides(perception="depth", prediction="tracked")
+    if sensor != "none":
+        camera = dataclasses.replace(sc.camera, sensor=parse_sensor(sensor, field="--sensor"))
+        sc = dataclasses.replace(sc, camera=camera)
+    recorder = _FrameRecorder(sc)
+    log = logging.getLogger("vcnav")
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        sim = Simulation(_until_collision(sc), planner, "depth")
+        config = sim.perception.source.tracker.config  # type: ignore[union-attr]
+        sim.run(on_step=recorder)
+    finally:
+        log.setLevel(level)
+    moving = np.array([not isinstance(o.motion, Static) for o in sc.obstacles], dtype=bool)
+    rows = []
+    for name, cfg in (
+        ("old", dataclasses.replace(config, **OLD_NOISE)),
+        ("new", config),
+    ):
+        e = _normalised_errors(cfg, recorder.frames, moving)
+        rows.append({"file": str(path), "scenario": sc.name, "planner": planner,
+                     "sensor": sensor, "noise": name, **e})  # fmt: skip
+    return rows
+
+
+def consistency_rows(
+    paths: Sequence[str | Path],
+    planner: str = "vcone",
+    sensors: Sequence[str] = ("none",),
+    *,
+    workers: int = 1,
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Per (flight, noise settings) and per (sensor, noise settings): the share of per-axis
+    errors within 1 and 2 sigma (68.3 % and 95.4 % for a consistent filter), the mean
+    normalised estimation error squared per axis (1 when consistent), and the measured
+    whole-view centre error per axis (median of ``|e|``, and its 68th percentile by range
+    band) behind the measurement-noise model."""
+    tasks = [(str(p), planner, se) for p in paths for se in sensors]
+    done: list[dict[str, Any]] = []
+    for i, result, error in run_tasks(_consistency_flight, tasks, workers=workers):
+        if error is not None:
+            raise RuntimeError(f"{tasks[i]}: {error}")
+        done.extend(result)
+        print(f"{tasks[i][0]} {tasks[i][2]}: replayed", file=sys.stderr, flush=True)
+
+    def stats(group: list[dict[str, Any]]) -> dict[str, Any]:
+        row: dict[str, Any] = {}
+        for key in ("pos", "vel"):
+            x = np.abs(np.concatenate([np.asarray(g[key], float) for g in group]))
+            row[f"{key} n"] = int(x.size)
+            row[f"{key} <=1s"] = round(float(np.mean(x <= 1.0)), 3) if x.size else None
+            row[f"{key} <=2s"] = round(float(np.mean(x <= 2.0)), 3) if x.size else None
+            row[f"{key} NEES/axis"] = round(float(np.mean(x**2)), 2) if x.size else None
+        return row
+
+    rows = [
+        {"scenario": d["scenario"], "sensor": d["sensor"], "noise": d["noise"], **stats([d])}
+        for d in done
+    ]
+    summary = []
+    for se in sensors:
+        for name in ("old", "new"):
+            group = [d for d in done if d["sensor"] == se and d["noise"] == name]
+            meas = np.abs(np.concatenate([np.asarray(g["meas"], float) for g in group]))
+            rng = np.concatenate([np.asarray(g["range"], float) for g in group])
+            bands = {}
+            for lo, hi in ((0, 3), (3, 5), (5, 7), (7, 12)):
+                sel = (rng >= lo) & (rng < hi)
+                bands[f"meas p68 {lo}-{hi} m"] = _pct(list(meas[sel]), 68.3)
+            summary.append({"sensor": se, "noise": name, **stats(group), **bands})
+    return rows, summary
+
+
 def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
     """Rows of one mapping each as a Markdown table (floats to 3 decimals, ``None`` as ``-``)."""
     if not rows:
@@ -457,7 +604,7 @@ def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m vcnav_perception.bench.tracking")
-    parser.add_argument("what", choices=("segmentation", "run", "clutter"))
+    parser.add_argument("what", choices=("segmentation", "run", "clutter", "consistency"))
     parser.add_argument("scenarios", nargs="*", help="scenario files or built-in names")
     parser.add_argument("--planner", default=None, help="who flies (clutter: a list)")
     parser.add_argument("--sensor", default=",".join(CLUTTER_SENSORS), help="clutter: a list")
@@ -469,6 +616,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--resume", action="store_true", help="clutter: fly only what --log does not hold yet"
     )
     args = parser.parse_args(argv)
+    if args.what == "consistency":
+        paths = args.scenarios or resolve_all("scenario", "crossing/*")
+        rows, summary = consistency_rows(
+            paths, args.planner or "vcone", args.sensor.split(","), workers=args.workers
+        )
+        print(markdown_table(rows), end="")
+        print()
+        print(markdown_table(summary), end="")
+        return 0
     if args.what == "clutter":
         import json
 

@@ -179,6 +179,11 @@ class TrackerConfig:
         1-sigma error of a whole view's centre, per axis, m (measured on the crossing
         family: 0.03-0.13 m, shape biases included; ``tests/prediction/test_tracking.py`` checks it
         under 2 cm depth noise).
+    measurement_std_per_m2 : float
+        Range-dependent part of a whole view's centre error, per axis, m per m^2 of range:
+        the centre's standard deviation at range ``d`` is
+        ``sqrt(measurement_std^2 + (measurement_std_per_m2 d^2)^2)`` (a stereo or
+        structured-light camera's depth noise grows with range squared).
     accel_psd : float
         White-noise acceleration spectral density ``q``, m^2/s^3.
     initial_velocity_std : float
@@ -222,8 +227,9 @@ class TrackerConfig:
     dbscan_eps: float = 0.3
     min_cluster_points: int = 8
     max_object_radius: float = 2.0
-    measurement_std: float = 0.1
-    accel_psd: float = 0.01
+    measurement_std: float = 0.05
+    measurement_std_per_m2: float = 5e-4
+    accel_psd: float = 1e-3
     initial_velocity_std: float = 0.5
     max_speed: float | None = None
     gate: float = 16.27
@@ -255,6 +261,7 @@ class TrackerConfig:
             if not (np.isfinite(value) and value > 0.0):
                 raise InputError(f"must be a finite number > 0, got {value}", field=name)
         nonnegative = ("min_range", "depth_jump", "depth_jump_ratio", "accel_psd",
+                       "measurement_std_per_m2",
                        "extent_margin", "static_displacement",
                        "unknown_outline_share")  # fmt: skip
         for name in nonnegative:
@@ -294,6 +301,11 @@ class Detections:
     stride : int
     unknown_share : float
         Share of the decimated pixels that are unknown (the sensor could not tell).
+    scatter : (D,) float or None
+        Robust standard deviation (1.4826 times the median absolute deviation) of the
+        inner points' distances to the cluster's sphere centre about their median, m: the
+        sensor's depth noise at the cluster's range and the misfit of the sphere to its
+        shape (``None``: no clusters).
     """
 
     time: float
@@ -306,6 +318,7 @@ class Detections:
     labels: IntArray
     stride: int
     unknown_share: float = 0.0
+    scatter: FloatArray | None = None
 
     def __len__(self) -> int:
         return len(self.radii)
@@ -682,7 +695,11 @@ def _detect(
     sin2_b = np.minimum(1.0 - cos_b**2, sin_a_p**2)
     shape = cos_b - np.sqrt(sin_a_p**2 - sin2_b)
     inner = sin2_b <= (_INNER * sin_a_p) ** 2
-    dist = groups.median(np.linalg.norm(p, axis=1) / np.maximum(shape, 1e-3), inner)
+    each = np.linalg.norm(p, axis=1) / np.maximum(shape, 1e-3)
+    dist = groups.median(each, inner)
+    # the points' scatter about the sphere (robust: 1.4826 times the median absolute
+    # deviation), the sensor's noise at that range and the shape's misfit in one number
+    scatter = 1.4826 * groups.median(np.abs(each - groups.spread(dist)), inner)
     centers_cam = m * dist[:, None]
     farthest = np.sqrt(groups.max(np.sum((p - groups.spread(centers_cam)) ** 2, axis=1)))
     radii = np.maximum(dist * sin_a, farthest)
@@ -711,6 +728,7 @@ def _detect(
         labels=labels,
         stride=s,
         unknown_share=unknown_share,
+        scatter=scatter,
     )
 
 
@@ -1047,7 +1065,7 @@ class Tracker:
         st = self._state
         seen = np.zeros(len(st.ids), dtype=bool)
         if det is not None:
-            seen = self._take(det, t)
+            seen = self._take(det, t, pose[:3, 3])
         st.confirmed |= st.hits >= cfg.confirm_hits
         moved = np.linalg.norm(st.pos - st.birth, axis=1) > cfg.static_displacement
         st.moving |= st.confirmed & st.velocity_known & moved
@@ -1061,9 +1079,17 @@ class Tracker:
         self.timings = {"detect": t1 - t0, "track": _time.perf_counter() - t1}
         return snapshot
 
-    def _take(self, det: Detections, t: float) -> BoolArray:
+    def measurement_variance(self, ranges: ArrayLike) -> FloatArray:
+        """Per-axis variance of a whole view's centre at ``ranges`` (any shape, m): m^2
+        (``measurement_std`` and ``measurement_std_per_m2``, module docstring step 6)."""
+        cfg = self.config
+        d = np.asarray(ranges, dtype=np.float64)
+        return cfg.measurement_std**2 + (cfg.measurement_std_per_m2 * d * d) ** 2
+
+    def _take(self, det: Detections, t: float, camera_at: FloatArray) -> BoolArray:
         """Associate, update and start tracks from one frame's clusters (module docstring,
-        steps 5-7); returns which tracks (after births) were seen."""
+        steps 5-7; ``camera_at`` (3,): the camera centre, m); returns which tracks (after
+        births) were seen."""
         cfg = self.config
         st = self._state
         objects = np.flatnonzero(~det.surface)
@@ -1072,11 +1098,8 @@ class Tracker:
         gap = np.linalg.norm(st.pos[:, None, :] - centers[None, :, :], axis=2)  # (T, D)
         # a cluster whose sphere holds two confirmed tracks is several obstacles in one view
         merged = np.count_nonzero((gap <= radii[None, :]) & st.confirmed[:, None], axis=0) >= 2
-        var = np.where(
-            truncated,
-            np.maximum(cfg.measurement_std, cfg.truncated_std * radii) ** 2,
-            cfg.measurement_std**2,
-        )
+        whole_var = self.measurement_variance(np.linalg.norm(centers - camera_at, axis=1))
+        var = np.where(truncated, np.maximum(whole_var, (cfg.truncated_std * radii) ** 2), whole_var)
         rows, cols = self._associate(centers, var)
         # partial views: cut by the border (entering, leaving the view) they only keep the
         # track alive; cut by an occluder they correct its position, not its velocity
@@ -1096,7 +1119,7 @@ class Tracker:
         # a fragment of a tracked obstacle (split by an occluder) starts no track
         inside_track = np.any(gap <= (st.extent + cfg.extent_margin)[:, None], axis=0)
         born = ~taken & ~truncated & ~merged & ~inside_track
-        self._start(centers[born], radii[born], t)
+        self._start(centers[born], radii[born], whole_var[born], t)
         return np.concatenate([seen, np.ones(int(np.count_nonzero(born)), dtype=bool)])
 
     def _associate(self, centers: FloatArray, var: FloatArray) -> tuple[IntArray, IntArray]:
@@ -1110,13 +1133,13 @@ class Tracker:
         ok = cost[rows, cols] <= gate
         return rows[ok].astype(np.intp), cols[ok].astype(np.intp)
 
-    def _start(self, centers: FloatArray, radii: FloatArray, t: float) -> None:
+    def _start(self, centers: FloatArray, radii: FloatArray, var: FloatArray, t: float) -> None:
         n = len(centers)
         if n == 0:
             return
         cfg = self.config
         cov = np.zeros((n, 2, 2))
-        cov[:, 0, 0] = cfg.measurement_std**2
+        cov[:, 0, 0] = var
         cov[:, 1, 1] = cfg.initial_velocity_std**2
         self._state.append(
             _State(
