@@ -18,6 +18,7 @@ from vcnav_perception._shared.errors import InputError
 from vcnav_perception.camera.frames import DepthFrame
 from vcnav_perception.camera.pinhole import PinholeCamera, camera_pose
 from vcnav_perception.camera.rendering import DepthRenderer, render_depth
+from vcnav_perception.camera.sensors import parse_sensor
 from vcnav_perception.prediction.moving_spheres import (
     blocked_boundaries,
     oracle_spheres,
@@ -37,6 +38,7 @@ from vcnav_perception.world.obstacles import (
     ConstantVelocity,
     Obstacle,
     ObstacleSet,
+    Oscillation,
     Static,
     body_mesh,
     make_primitive,
@@ -141,8 +143,10 @@ def test_velocity_converges_within_the_filters_own_bound_derived_from_the_noise(
     the detections is within the noise the filter assumes (``measurement_std``, per axis),
     so the filter's model is conservative; (2) its covariance converges to the steady state
     of the discrete Riccati equation for that model (computed independently by scipy);
-    (3) from then on every velocity estimate is within 3 steady-state sigmas per axis."""
-    config = TrackerConfig(max_speed=None)
+    (3) from then on every velocity estimate is within 3 steady-state sigmas per axis.
+    The range term of the measurement noise is off here: the Riccati solution is for one
+    constant measurement variance (the ball's range changes during the flight)."""
+    config = TrackerConfig(max_speed=None, measurement_std_per_m2=0.0)
     velocity = np.array([0.0, -0.4, 0.05])
     ball = _ball("o", [6.0, 1.6, 5.0], 0.6, velocity)
     obstacles = ObstacleSet([ball])
@@ -171,6 +175,58 @@ def test_velocity_converges_within_the_filters_own_bound_derived_from_the_noise(
     sigma_v = np.sqrt(posterior[1, 1])
     assert sigma_v < 0.1  # a useful bound, not a vacuous one
     assert np.abs(velocity_errors).max() <= 3.0 * sigma_v
+
+
+#: The noise settings before issue 20's item 6, whose sigmas were about twice the errors.
+OLD_NOISE = {"measurement_std": 0.1, "measurement_std_per_m2": 0.0, "accel_psd": 0.01}
+
+
+def _normalised_errors(config, motion, frames=120):
+    """A 0.6 m ball moving by ``motion`` 8-10 m ahead of a camera, seen through the ``d435``
+    sensor model: per-axis position and velocity errors of its track over their 1-sigma, on
+    the frames from 2 s on that updated the confirmed track."""
+    ball = Obstacle("o", body_mesh(make_primitive("sphere"), 0.6), motion, np.eye(3))
+    renderer = DepthRenderer(ObstacleSet([ball]), VGA)
+    sensor, rng = parse_sensor("d435"), np.random.default_rng(1)
+    pose = camera_pose([0.0, 0.0, 5.0], [1.0, 0.0, 0.0])
+    tracker = Tracker(config)
+    zp, zv = [], []
+    for k in range(frames):
+        t = DT * k
+        depth, camera = sensor.apply(renderer.render(pose, t), VGA, rng)
+        tracks = tracker.update(DepthFrame(depth, camera, pose, t))
+        if t >= 2.0 and len(tracks) == 1 and tracks.confirmed[0] and tracks.seen[0]:
+            zp.extend((tracks.positions[0] - ball.sphere_center(t)) / tracks.position_std[0])
+            zv.extend((tracks.velocities[0] - motion.velocity(t)) / tracks.velocity_std[0])
+    assert len(zv) >= 3 * (frames - 30)  # tracked on nearly every frame
+    return np.abs(zp), np.abs(zv)
+
+
+@pytest.mark.parametrize("noise", ["current", pytest.param("old", marks=pytest.mark.slow)])
+def test_the_filters_sigmas_are_consistent_with_its_errors_through_d435(noise):
+    """Consistency (issue 20, item 6): the reported sigmas neither dwarf the errors (the
+    old settings: every error within 1 sigma, so the predicted extents were fat) nor
+    understate them. A straight-line mover: its centre errors within 1 sigma on a share
+    near the Gaussian 68 %, within 2 sigma on most frames. A mover swinging 1.2 m either
+    side with a 24 s period (0.08 m/s^2 at the turns, what ``accel_psd`` is for): its
+    velocity errors likewise. The old settings fail both (shares of 1.0)."""
+    config = TrackerConfig(**(OLD_NOISE if noise == "old" else {}))
+    straight = ConstantVelocity(np.array([8.0, 1.5, 5.0]), np.array([0.0, -0.25, 0.0]))
+    swinging = Oscillation(np.array([9.0, 0.5, 5.0]), np.array([0.0, 1.2, 0.0]), 24.0)
+    zp, _ = _normalised_errors(config, straight)
+    _, zv = _normalised_errors(config, swinging)
+    shares = [np.mean(zp <= 1.0), np.mean(zp <= 2.0), np.mean(zv <= 1.0), np.mean(zv <= 2.0)]
+    consistent = 0.4 <= shares[0] <= 0.9 and shares[1] >= 0.8
+    consistent &= 0.4 <= shares[2] <= 0.9 and 0.8 <= shares[3] <= 0.99
+    assert consistent == (noise == "current"), shares
+
+
+def test_measurement_noise_grows_with_range_squared():
+    config = TrackerConfig(measurement_std=0.05, measurement_std_per_m2=5e-4)
+    var = Tracker(config).measurement_variance([0.0, 4.0, 10.0])
+    np.testing.assert_allclose(var, 0.05**2 + (5e-4 * np.array([0.0, 16.0, 100.0])) ** 2)
+    with pytest.raises(InputError, match="measurement_std_per_m2"):
+        TrackerConfig(measurement_std_per_m2=-1.0)
 
 
 def test_prediction_extrapolates_state_and_covariance():

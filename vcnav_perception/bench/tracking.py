@@ -8,6 +8,8 @@ smaller cases). What ``prediction: tracked`` costs per step is ``vcnav bench ste
     python -m vcnav_perception.bench.tracking run [SCENARIO ...] [--planner vcone]
     python -m vcnav_perception.bench.tracking clutter [SCENARIO ...] [--planner P,...]
         [--sensor S,...] [--workers N] [--log FILE.jsonl [--resume]] [--from-log FILE.jsonl]
+    python -m vcnav_perception.bench.tracking consistency [SCENARIO ...] [--planner P]
+        [--sensor S,...] [--workers N]
 
 (no scenario: the crossing family, ``data/scenarios/crossing/``).
 
@@ -38,6 +40,17 @@ smaller cases). What ``prediction: tracked`` costs per step is ``vcnav bench ste
     misses, false tracks (ids and frames; a track on static structure is one), ID switches
     and runs the tracker itself reported degraded
     (:class:`~vcnav_perception.prediction.tracking.TrackerHealth`).
+
+``consistency``
+    (no scenario: the crossing family; ``--sensor`` a list, ``none`` for the ideal camera)
+    flies each scenario closed loop with ``prediction: tracked`` and the current settings,
+    keeps its frames, and replays them through a tracker with the noise settings from before
+    issue 20's item 6 (``old``: ``measurement_std`` 0.1 m, no range term, ``accel_psd``
+    0.01) and one with the current ones (``new``): per flight and per sensor, the share of
+    the per-axis errors of the moving tracks matched to moving obstacles within 1 and 2 of
+    the filter's sigmas (68.3 % and 95.4 % when consistent), their mean square over sigma
+    squared (1 when consistent), and the whole views' centre error per axis (68th
+    percentile) by range band, which the measurement-noise model follows.
 
 Measured segmentation (2026-12-15, on the 48 crossing scenarios plus ``fig09_moving``,
 ``fig10_crowd_a``, ``fig11_crowd_b``, ``fig12_crowd_c``, ``fig12_crowd_d``,
@@ -90,7 +103,13 @@ from ..simulation import Simulation, StepRecord
 from ..vision.cones import cone_frame
 from ..world.obstacles import ObstacleSet, Static
 
-__all__ = ["TrackingProbe", "main", "measure_segmentation", "measure_tracking"]
+__all__ = [
+    "TrackingProbe",
+    "consistency_rows",
+    "main",
+    "measure_segmentation",
+    "measure_tracking",
+]
 
 #: Share of an obstacle's pixels, and of its cluster's pixels, for it to count as found.
 FOUND_SHARE = 0.8
@@ -477,7 +496,7 @@ def _normalised_errors(
     (moving) tracks matched to moving obstacles over their 1-sigma, and each whole view's
     centre error with its range (for the measurement-noise model)."""
     tracker = Tracker(config)
-    out: dict[str, list[float]] = {"pos": [], "vel": [], "meas": [], "range": [], "scatter": []}
+    out: dict[str, list[float]] = {"pos": [], "vel": [], "meas": [], "range": []}
     for frame, centers, velocities, radii in frames:
         tracks = tracker.update(frame)
         c, v, r = centers[moving], velocities[moving], radii[moving]
@@ -492,8 +511,6 @@ def _normalised_errors(
                 for i, j in zip(rows[ok], cols[ok], strict=True):
                     out["meas"].extend((det.centers[whole][i] - c[j]).tolist())
                     out["range"].extend([float(np.linalg.norm(c[j] - cam))] * 3)
-                    if det.scatter is not None:
-                        out["scatter"].extend([float(det.scatter[whole][i])] * 3)
         rep = np.flatnonzero(tracks.reported)
         if len(rep) == 0 or len(c) == 0:
             continue

@@ -74,10 +74,32 @@ Per frame (:meth:`Tracker.update`):
 
        x = (p, v),  F = [[1, dt], [0, 1]],  Q = q [[dt^3 / 3, dt^2 / 2], [dt^2 / 2, dt]]
 
-   per axis, with ``q = accel_psd`` (m^2/s^3) and the centre measured with standard deviation
-   ``measurement_std``. The noise is isotropic, so the three axes share one 2x2 covariance:
-   tracks are filtered as ``(T, 2, 2)`` arrays. With ``max_speed`` (the paper's ``v_obs``,
-   a design bound the planner knows, not a measurement) velocity estimates are clipped to it.
+   per axis, with ``q = accel_psd`` (m^2/s^3) and a whole view's centre measured at range
+   ``d`` with standard deviation ``sqrt(measurement_std^2 + (measurement_std_per_m2 d^2)^2)``
+   (a cut view: at least ``truncated_std`` times its extent). The noise is isotropic, so the
+   three axes share one 2x2 covariance: tracks are filtered as ``(T, 2, 2)`` arrays. The
+   noise model is chosen so that the filter's sigmas are *consistent* with its errors, as
+   ``python -m vcnav_perception.bench.tracking consistency`` measures them (the frames of a
+   flight replayed through the old and the current settings; per-axis error over sigma of
+   the moving tracks matched to moving obstacles): the settings before issue 20's item 6
+   (``measurement_std`` 0.1 m, ``accel_psd`` 0.01, no range term; steady-state sigmas 0.047
+   m and 0.086 m/s per axis) put 94-98 % of the velocity errors within 1 sigma (68 % when
+   consistent) and gave a mean normalised error squared of 0.22-0.25 per axis on crossing,
+   clutter (``d435``) and built-in flights: the sigmas were about twice the errors, and the
+   predicted extents (grown by ``n_sigma`` of them) fat. The measured whole-view centre error
+   per axis (68th percentile) grows with range: 0.02-0.03 m at 3-7 m, 0.03-0.05 m at 7-12 m
+   through ``none`` and ``d435``, 0.06 m at 3-5 m and 0.17 m at 5-7 m through ``kinect_v1``
+   (spheres and rocks; elongated shapes add their offset to the covering sphere's centre).
+   The defaults (0.05 m, 5e-4 1/m, ``q`` 1e-3: steady-state sigmas 0.021-0.028 m and
+   0.031-0.034 m/s per axis at 3-10 m) were chosen on ten crossing flights, four clutter
+   flights (``d435``, ``d435+dropout:0.02``, ``kinect_v1``) and four built-in scenarios
+   (oscillating and back-and-forth obstacles among them): about 93-96 % of the velocity
+   errors within 2 sigma. The error distribution is heavy-tailed (most errors are far
+   inside 1 sigma, a few far outside), so no Gaussian model matches both shares; ``q`` is
+   the one that keeps the 2-sigma share near its 95 % on the manoeuvring obstacles (``q``
+   3e-4 brings it to 85 % there; constant-velocity crossers alone would take less). With
+   ``max_speed`` (the paper's ``v_obs``, a design bound the planner knows, not a
+   measurement) velocity estimates are clipped to it.
    A track's extent is the largest extent of its whole views plus ``extent_margin``.
 7. **Lifecycle**: a whole, unassigned cluster starts a tentative track (velocity 0,
    standard deviation ``initial_velocity_std``); it is confirmed after ``confirm_hits``
@@ -93,8 +115,9 @@ Per frame (:meth:`Tracker.update`):
    A track is *moving* (:attr:`Tracks.moving`) once it is confirmed, its velocity known,
    and its centre estimate farther than ``static_displacement`` from its first whole view
    (the track's birth); it stays moving. A displacement, not a speed test: the filter's
-   steady-state velocity standard deviation at the default settings is 0.086 m/s per axis,
-   so a speed test at two sigmas would never report a 0.2 m/s mover, while 0.3 m is
+   velocity standard deviation is 0.5 m/s per axis at birth and 0.03 m/s in steady state at
+   the default settings, so a speed test at two sigmas would report a 0.2 m/s mover only
+   once converged, and a static track's speed noise would cross it, while 0.3 m is
    covered by it in 1.5 s, and is well beyond the centre errors measured through the d435
    model (medians 0.03-0.08 m, ``bench_tracking clutter``). Only moving tracks are predicted
    (:func:`~vcnav_perception.prediction.moving_spheres.spheres_from_tracks`) and taken out of the
@@ -176,9 +199,9 @@ class TrackerConfig:
     max_object_radius : float
         Clusters with a larger extent are surfaces, never tracked, m.
     measurement_std : float
-        1-sigma error of a whole view's centre, per axis, m (measured on the crossing
-        family: 0.03-0.13 m, shape biases included; ``tests/prediction/test_tracking.py`` checks it
-        under 2 cm depth noise).
+        Range-independent part of the 1-sigma error of a whole view's centre, per axis, m
+        (module docstring, step 6, has the measurements; ``tests/prediction/test_tracking.py``
+        checks the filter's consistency through the ``d435`` model).
     measurement_std_per_m2 : float
         Range-dependent part of a whole view's centre error, per axis, m per m^2 of range:
         the centre's standard deviation at range ``d`` is
@@ -301,11 +324,6 @@ class Detections:
     stride : int
     unknown_share : float
         Share of the decimated pixels that are unknown (the sensor could not tell).
-    scatter : (D,) float or None
-        Robust standard deviation (1.4826 times the median absolute deviation) of the
-        inner points' distances to the cluster's sphere centre about their median, m: the
-        sensor's depth noise at the cluster's range and the misfit of the sphere to its
-        shape (``None``: no clusters).
     """
 
     time: float
@@ -318,7 +336,6 @@ class Detections:
     labels: IntArray
     stride: int
     unknown_share: float = 0.0
-    scatter: FloatArray | None = None
 
     def __len__(self) -> int:
         return len(self.radii)
@@ -695,11 +712,7 @@ def _detect(
     sin2_b = np.minimum(1.0 - cos_b**2, sin_a_p**2)
     shape = cos_b - np.sqrt(sin_a_p**2 - sin2_b)
     inner = sin2_b <= (_INNER * sin_a_p) ** 2
-    each = np.linalg.norm(p, axis=1) / np.maximum(shape, 1e-3)
-    dist = groups.median(each, inner)
-    # the points' scatter about the sphere (robust: 1.4826 times the median absolute
-    # deviation), the sensor's noise at that range and the shape's misfit in one number
-    scatter = 1.4826 * groups.median(np.abs(each - groups.spread(dist)), inner)
+    dist = groups.median(np.linalg.norm(p, axis=1) / np.maximum(shape, 1e-3), inner)
     centers_cam = m * dist[:, None]
     farthest = np.sqrt(groups.max(np.sum((p - groups.spread(centers_cam)) ** 2, axis=1)))
     radii = np.maximum(dist * sin_a, farthest)
@@ -728,7 +741,6 @@ def _detect(
         labels=labels,
         stride=s,
         unknown_share=unknown_share,
-        scatter=scatter,
     )
 
 
@@ -1099,7 +1111,9 @@ class Tracker:
         # a cluster whose sphere holds two confirmed tracks is several obstacles in one view
         merged = np.count_nonzero((gap <= radii[None, :]) & st.confirmed[:, None], axis=0) >= 2
         whole_var = self.measurement_variance(np.linalg.norm(centers - camera_at, axis=1))
-        var = np.where(truncated, np.maximum(whole_var, (cfg.truncated_std * radii) ** 2), whole_var)
+        var = np.where(
+            truncated, np.maximum(whole_var, (cfg.truncated_std * radii) ** 2), whole_var
+        )
         rows, cols = self._associate(centers, var)
         # partial views: cut by the border (entering, leaving the view) they only keep the
         # track alive; cut by an occluder they correct its position, not its velocity
