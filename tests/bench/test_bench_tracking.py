@@ -83,3 +83,34 @@ def test_flight_lines_round_trip_through_the_log(tmp_path: Path) -> None:
          "vel med": 0.2, "vel p95": 0.2, "tracked in view": 0.5, "missed": 5, "false ids": 0,
          "false frames": 0, "switches": 0, "degraded runs": 0},
     ]  # fmt: skip
+
+
+def test_consistency_rows_pool_the_normalised_errors(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Shares within 1 and 2 sigma and the mean square, per flight and pooled per sensor and
+    noise setting; the whole-view errors by range band."""
+
+    def flight(task: tuple[str, str, str]) -> list[dict[str, Any]]:
+        path, planner, sensor = task
+        rows = []
+        for noise, scale in (("old", 0.5), ("new", 1.0)):
+            rows.append({
+                "file": path, "scenario": Path(path).stem, "planner": planner,
+                "sensor": sensor, "noise": noise,
+                "pos": [scale * x for x in (0.5, -1.5, 3.0)], "vel": [scale * 0.5] * 3,
+                "meas": [0.01, -0.02, 0.2], "range": [4.0, 4.0, 8.0],
+            })  # fmt: skip
+        return rows
+
+    monkeypatch.setattr(tracking, "_consistency_flight", flight)
+    rows, summary = tracking.consistency_rows(["a.yaml", "b.yaml"], "p", ["d435"])
+    assert len(rows) == 4 and len(summary) == 2
+    new = next(s for s in summary if s["noise"] == "new")
+    assert new["pos n"] == 6
+    assert new["pos <=1s"] == pytest.approx(1 / 3, abs=1e-3)
+    assert new["pos <=2s"] == pytest.approx(2 / 3, abs=1e-3)
+    assert new["pos NEES/axis"] == pytest.approx((0.25 + 2.25 + 9.0) / 3, abs=0.01)
+    assert new["vel <=1s"] == 1.0
+    old = next(s for s in summary if s["noise"] == "old")
+    assert old["pos <=1s"] == pytest.approx(2 / 3, abs=1e-3)
+    assert new["meas p68 3-5 m"] is not None and new["meas p68 0-3 m"] is None
+    assert new["meas p68 7-12 m"] == pytest.approx(0.2)
