@@ -93,11 +93,20 @@ Per frame (:meth:`Tracker.update`):
    The defaults (0.05 m, 5e-4 1/m, ``q`` 1e-3: steady-state sigmas 0.021-0.028 m and
    0.031-0.034 m/s per axis at 3-10 m) were chosen on ten crossing flights, four clutter
    flights (``d435``, ``d435+dropout:0.02``, ``kinect_v1``) and four built-in scenarios
-   (oscillating and back-and-forth obstacles among them): about 93-96 % of the velocity
-   errors within 2 sigma. The error distribution is heavy-tailed (most errors are far
-   inside 1 sigma, a few far outside), so no Gaussian model matches both shares; ``q`` is
-   the one that keeps the 2-sigma share near its 95 % on the manoeuvring obstacles (``q``
-   3e-4 brings it to 85 % there; constant-velocity crossers alone would take less). With
+   (oscillating and back-and-forth obstacles among them). Replayed on ``left_v035``,
+   ``rock_left_v050``, ``ring_front_left_v035`` and ``fig12_crowd_c``, the velocity errors
+   within 1 / 2 sigma went from 97 / 99 % to 79 / 94 % (``none``) and from 96 / 98 % to
+   81 / 93 % (``d435``), the mean square over sigma squared from 0.22-0.27 to 0.99-1.13 per
+   axis. The error distribution is heavy-tailed (most errors far inside 1 sigma, a few far
+   outside), so no Gaussian model matches both shares; ``q`` is the one that keeps the
+   2-sigma share near its 95 % on the manoeuvring obstacles (``q``
+   3e-4 brings it to 85 % there; constant-velocity crossers alone would take less). Not
+   consistent: ``kinect_v1`` (velocity 62 / 72 % within 1 / 2 sigma on the same flights,
+   82 / 93 % before): its whole views' centre errors are 0.11 m at 3-5 m and 0.26 m at
+   5-7 m (near and beyond its 4 m range limit, where obstacles are seen in part), more than
+   the range term fits; and the centres of elongated or holed shapes (rock,
+   ring), whose sphere centre stands off the covering sphere's by more than the sigmas
+   (their extents cover the offset). With
    ``max_speed`` (the paper's ``v_obs``, a design bound the planner knows, not a
    measurement) velocity estimates are clipped to it.
    A track's extent is the largest extent of its whole views plus ``extent_margin``.
