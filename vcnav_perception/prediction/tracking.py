@@ -99,8 +99,8 @@ Per frame (:meth:`Tracker.update`):
    81 / 93 % (``d435``), the mean square over sigma squared from 0.22-0.27 to 0.99-1.13 per
    axis; on two clutter flights (``corridor_left_v035``, ``pillars_rear_right_v035``,
    ``d435``; constant-velocity movers) from 98 / 99 % to 96 / 97 %, 0.11 to 0.37: wider
-   than their errors still. The error distribution is heavy-tailed (most errors far inside 1 sigma, a few far
-   outside), so no Gaussian model matches both shares; ``q`` is the one that keeps the
+   than their errors still. The error distribution is heavy-tailed (most errors far
+   inside 1 sigma, a few far outside), so no Gaussian model matches both shares; ``q`` is the one that keeps the
    2-sigma share near its 95 % on the manoeuvring obstacles (``q``
    3e-4 brings it to 85 % there; constant-velocity crossers alone would take less). Not
    consistent: ``kinect_v1`` (velocity 62 / 72 % within 1 / 2 sigma on the same flights,
