@@ -100,8 +100,8 @@ Per frame (:meth:`Tracker.update`):
    axis; on two clutter flights (``corridor_left_v035``, ``pillars_rear_right_v035``,
    ``d435``; constant-velocity movers) from 98 / 99 % to 96 / 97 %, 0.11 to 0.37: wider
    than their errors still. The error distribution is heavy-tailed (most errors far
-   inside 1 sigma, a few far outside), so no Gaussian model matches both shares; ``q`` is the one that keeps the
-   2-sigma share near its 95 % on the manoeuvring obstacles (``q``
+   inside 1 sigma, a few far outside), so no Gaussian model matches both shares; ``q`` is
+   the one that keeps the 2-sigma share near its 95 % on the manoeuvring obstacles (``q``
    3e-4 brings it to 85 % there; constant-velocity crossers alone would take less). Not
    consistent: ``kinect_v1`` (velocity 62 / 72 % within 1 / 2 sigma on the same flights,
    82 / 93 % before): its whole views' centre errors are 0.11 m at 3-5 m and 0.26 m at
