@@ -87,9 +87,10 @@ Per frame (:meth:`Tracker.update`):
    consistent) and gave a mean normalised error squared of 0.22-0.25 per axis on crossing,
    clutter (``d435``) and built-in flights: the sigmas were about twice the errors, and the
    predicted extents (grown by ``n_sigma`` of them) fat. The measured whole-view centre error
-   per axis (68th percentile) grows with range: 0.02-0.03 m at 3-7 m, 0.03-0.05 m at 7-12 m
-   through ``none`` and ``d435``, 0.06 m at 3-5 m and 0.17 m at 5-7 m through ``kinect_v1``
-   (spheres and rocks; elongated shapes add their offset to the covering sphere's centre).
+   per axis (68th percentile) grows with range: 0.017, 0.019 and 0.029 m at 3-5, 5-7 and
+   7-12 m on two clutter flights through ``d435``; with the crossing family's rock and ring
+   and the built-in boxes 0.04-0.13 m (their sphere centres' offset from the covering
+   sphere's included).
    The defaults (0.05 m, 5e-4 1/m, ``q`` 1e-3: steady-state sigmas 0.021-0.028 m and
    0.031-0.034 m/s per axis at 3-10 m) were chosen on ten crossing flights, four clutter
    flights (``d435``, ``d435+dropout:0.02``, ``kinect_v1``) and four built-in scenarios
