@@ -74,10 +74,44 @@ Per frame (:meth:`Tracker.update`):
 
        x = (p, v),  F = [[1, dt], [0, 1]],  Q = q [[dt^3 / 3, dt^2 / 2], [dt^2 / 2, dt]]
 
-   per axis, with ``q = accel_psd`` (m^2/s^3) and the centre measured with standard deviation
-   ``measurement_std``. The noise is isotropic, so the three axes share one 2x2 covariance:
-   tracks are filtered as ``(T, 2, 2)`` arrays. With ``max_speed`` (the paper's ``v_obs``,
-   a design bound the planner knows, not a measurement) velocity estimates are clipped to it.
+   per axis, with ``q = accel_psd`` (m^2/s^3) and a whole view's centre measured at range
+   ``d`` with standard deviation ``sqrt(measurement_std^2 + (measurement_std_per_m2 d^2)^2)``
+   (a cut view: at least ``truncated_std`` times its extent). The noise is isotropic, so the
+   three axes share one 2x2 covariance: tracks are filtered as ``(T, 2, 2)`` arrays. The
+   noise model is chosen so that the filter's sigmas are *consistent* with its errors, as
+   ``python -m vcnav_perception.bench.tracking consistency`` measures them (the frames of a
+   flight replayed through the old and the current settings; per-axis error over sigma of
+   the moving tracks matched to moving obstacles): the settings before issue 20's item 6
+   (``measurement_std`` 0.1 m, ``accel_psd`` 0.01, no range term; steady-state sigmas 0.047
+   m and 0.086 m/s per axis) put 94-98 % of the velocity errors within 1 sigma (68 % when
+   consistent) and gave a mean normalised error squared of 0.22-0.25 per axis on crossing,
+   clutter (``d435``) and built-in flights: the sigmas were about twice the errors, and the
+   predicted extents (grown by ``n_sigma`` of them) fat. The measured whole-view centre error
+   per axis (68th percentile) grows with range: 0.017, 0.019 and 0.029 m at 3-5, 5-7 and
+   7-12 m on two clutter flights through ``d435``; with the crossing family's rock and ring
+   and the built-in boxes 0.04-0.13 m (their sphere centres' offset from the covering
+   sphere's included).
+   The defaults (0.05 m, 5e-4 1/m, ``q`` 1e-3: steady-state sigmas 0.021-0.028 m and
+   0.031-0.034 m/s per axis at 3-10 m) were chosen on ten crossing flights, four clutter
+   flights (``d435``, ``d435+dropout:0.02``, ``kinect_v1``) and four built-in scenarios
+   (oscillating and back-and-forth obstacles among them). Replayed on ``left_v035``,
+   ``rock_left_v050``, ``ring_front_left_v035`` and ``fig12_crowd_c``, the velocity errors
+   within 1 / 2 sigma went from 97 / 99 % to 79 / 94 % (``none``) and from 96 / 98 % to
+   81 / 93 % (``d435``), the mean square over sigma squared from 0.22-0.27 to 0.99-1.13 per
+   axis; on two clutter flights (``corridor_left_v035``, ``pillars_rear_right_v035``,
+   ``d435``; constant-velocity movers) from 98 / 99 % to 96 / 97 %, 0.11 to 0.37: wider
+   than their errors still. The error distribution is heavy-tailed (most errors far
+   inside 1 sigma, a few far outside), so no Gaussian model matches both shares; ``q`` is
+   the one that keeps the 2-sigma share near its 95 % on the manoeuvring obstacles (``q``
+   3e-4 brings it to 85 % there; constant-velocity crossers alone would take less). Not
+   consistent: ``kinect_v1`` (velocity 62 / 72 % within 1 / 2 sigma on the same flights,
+   82 / 93 % before): its whole views' centre errors are 0.11 m at 3-5 m and 0.26 m at
+   5-7 m (near and beyond its 4 m range limit, where obstacles are seen in part), more than
+   the range term fits; and the centres of elongated or holed shapes (rock,
+   ring), whose sphere centre stands off the covering sphere's by more than the sigmas
+   (their extents cover the offset). With
+   ``max_speed`` (the paper's ``v_obs``, a design bound the planner knows, not a
+   measurement) velocity estimates are clipped to it.
    A track's extent is the largest extent of its whole views plus ``extent_margin``.
 7. **Lifecycle**: a whole, unassigned cluster starts a tentative track (velocity 0,
    standard deviation ``initial_velocity_std``); it is confirmed after ``confirm_hits``
@@ -93,8 +127,9 @@ Per frame (:meth:`Tracker.update`):
    A track is *moving* (:attr:`Tracks.moving`) once it is confirmed, its velocity known,
    and its centre estimate farther than ``static_displacement`` from its first whole view
    (the track's birth); it stays moving. A displacement, not a speed test: the filter's
-   steady-state velocity standard deviation at the default settings is 0.086 m/s per axis,
-   so a speed test at two sigmas would never report a 0.2 m/s mover, while 0.3 m is
+   velocity standard deviation is 0.5 m/s per axis at birth and 0.03 m/s in steady state at
+   the default settings, so a speed test at two sigmas would report a 0.2 m/s mover only
+   once converged, and a static track's speed noise would cross it, while 0.3 m is
    covered by it in 1.5 s, and is well beyond the centre errors measured through the d435
    model (medians 0.03-0.08 m, ``bench_tracking clutter``). Only moving tracks are predicted
    (:func:`~vcnav_perception.prediction.moving_spheres.spheres_from_tracks`) and taken out of the
@@ -176,9 +211,14 @@ class TrackerConfig:
     max_object_radius : float
         Clusters with a larger extent are surfaces, never tracked, m.
     measurement_std : float
-        1-sigma error of a whole view's centre, per axis, m (measured on the crossing
-        family: 0.03-0.13 m, shape biases included; ``tests/prediction/test_tracking.py`` checks it
-        under 2 cm depth noise).
+        Range-independent part of the 1-sigma error of a whole view's centre, per axis, m
+        (module docstring, step 6, has the measurements; ``tests/prediction/test_tracking.py``
+        checks the filter's consistency through the ``d435`` model).
+    measurement_std_per_m2 : float
+        Range-dependent part of a whole view's centre error, per axis, m per m^2 of range:
+        the centre's standard deviation at range ``d`` is
+        ``sqrt(measurement_std^2 + (measurement_std_per_m2 d^2)^2)`` (a stereo or
+        structured-light camera's depth noise grows with range squared).
     accel_psd : float
         White-noise acceleration spectral density ``q``, m^2/s^3.
     initial_velocity_std : float
@@ -222,8 +262,9 @@ class TrackerConfig:
     dbscan_eps: float = 0.3
     min_cluster_points: int = 8
     max_object_radius: float = 2.0
-    measurement_std: float = 0.1
-    accel_psd: float = 0.01
+    measurement_std: float = 0.05
+    measurement_std_per_m2: float = 5e-4
+    accel_psd: float = 1e-3
     initial_velocity_std: float = 0.5
     max_speed: float | None = None
     gate: float = 16.27
@@ -255,6 +296,7 @@ class TrackerConfig:
             if not (np.isfinite(value) and value > 0.0):
                 raise InputError(f"must be a finite number > 0, got {value}", field=name)
         nonnegative = ("min_range", "depth_jump", "depth_jump_ratio", "accel_psd",
+                       "measurement_std_per_m2",
                        "extent_margin", "static_displacement",
                        "unknown_outline_share")  # fmt: skip
         for name in nonnegative:
@@ -1047,7 +1089,7 @@ class Tracker:
         st = self._state
         seen = np.zeros(len(st.ids), dtype=bool)
         if det is not None:
-            seen = self._take(det, t)
+            seen = self._take(det, t, pose[:3, 3])
         st.confirmed |= st.hits >= cfg.confirm_hits
         moved = np.linalg.norm(st.pos - st.birth, axis=1) > cfg.static_displacement
         st.moving |= st.confirmed & st.velocity_known & moved
@@ -1061,9 +1103,17 @@ class Tracker:
         self.timings = {"detect": t1 - t0, "track": _time.perf_counter() - t1}
         return snapshot
 
-    def _take(self, det: Detections, t: float) -> BoolArray:
+    def measurement_variance(self, ranges: ArrayLike) -> FloatArray:
+        """Per-axis variance of a whole view's centre at ``ranges`` (any shape, m): m^2
+        (``measurement_std`` and ``measurement_std_per_m2``, module docstring step 6)."""
+        cfg = self.config
+        d = np.asarray(ranges, dtype=np.float64)
+        return cfg.measurement_std**2 + (cfg.measurement_std_per_m2 * d * d) ** 2
+
+    def _take(self, det: Detections, t: float, camera_at: FloatArray) -> BoolArray:
         """Associate, update and start tracks from one frame's clusters (module docstring,
-        steps 5-7); returns which tracks (after births) were seen."""
+        steps 5-7; ``camera_at`` (3,): the camera centre, m); returns which tracks (after
+        births) were seen."""
         cfg = self.config
         st = self._state
         objects = np.flatnonzero(~det.surface)
@@ -1072,10 +1122,9 @@ class Tracker:
         gap = np.linalg.norm(st.pos[:, None, :] - centers[None, :, :], axis=2)  # (T, D)
         # a cluster whose sphere holds two confirmed tracks is several obstacles in one view
         merged = np.count_nonzero((gap <= radii[None, :]) & st.confirmed[:, None], axis=0) >= 2
+        whole_var = self.measurement_variance(np.linalg.norm(centers - camera_at, axis=1))
         var = np.where(
-            truncated,
-            np.maximum(cfg.measurement_std, cfg.truncated_std * radii) ** 2,
-            cfg.measurement_std**2,
+            truncated, np.maximum(whole_var, (cfg.truncated_std * radii) ** 2), whole_var
         )
         rows, cols = self._associate(centers, var)
         # partial views: cut by the border (entering, leaving the view) they only keep the
@@ -1096,7 +1145,7 @@ class Tracker:
         # a fragment of a tracked obstacle (split by an occluder) starts no track
         inside_track = np.any(gap <= (st.extent + cfg.extent_margin)[:, None], axis=0)
         born = ~taken & ~truncated & ~merged & ~inside_track
-        self._start(centers[born], radii[born], t)
+        self._start(centers[born], radii[born], whole_var[born], t)
         return np.concatenate([seen, np.ones(int(np.count_nonzero(born)), dtype=bool)])
 
     def _associate(self, centers: FloatArray, var: FloatArray) -> tuple[IntArray, IntArray]:
@@ -1110,13 +1159,13 @@ class Tracker:
         ok = cost[rows, cols] <= gate
         return rows[ok].astype(np.intp), cols[ok].astype(np.intp)
 
-    def _start(self, centers: FloatArray, radii: FloatArray, t: float) -> None:
+    def _start(self, centers: FloatArray, radii: FloatArray, var: FloatArray, t: float) -> None:
         n = len(centers)
         if n == 0:
             return
         cfg = self.config
         cov = np.zeros((n, 2, 2))
-        cov[:, 0, 0] = cfg.measurement_std**2
+        cov[:, 0, 0] = var
         cov[:, 1, 1] = cfg.initial_velocity_std**2
         self._state.append(
             _State(
