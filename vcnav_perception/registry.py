@@ -54,7 +54,7 @@ from ._shared.errors import InputError, one_of
 from .camera.pinhole import RENDER_MODES
 from .perception.base import CameraPerception, Perception
 from .perception.depth import DepthPerception
-from .perception.predictive import OracleSource, PredictivePerception, TrackedSource
+from .perception.predictive import GoalPath, OracleSource, PredictivePerception, TrackedSource
 from .perception.rays import RayPerception
 from .perception.spheres import SpherePerception
 from .planners.base import Planner
@@ -377,7 +377,14 @@ def predictive_perception(
         cfg = scenario.perception.tracking
         if cfg.tracker.max_speed is None:
             cfg = replace(cfg, tracker=replace(cfg.tracker, max_speed=scenario.v_obs))
-        return PredictivePerception(make_base(scenario), TrackedSource(cfg), speed)
+        base = make_base(scenario)
+        path = GoalPath(
+            uav.goal,
+            (uav.v_max, speed),
+            np.inf,
+            base.clearance,
+        )
+        return PredictivePerception(base, TrackedSource(cfg, path), speed)
     horizon = scenario.cones.max_length / min(speed, uav.v_max)
     oracle = OracleSource(scenario.obstacles, horizon)
     base = make_base(scenario)

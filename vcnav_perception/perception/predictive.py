@@ -73,6 +73,7 @@ from ..prediction.moving_spheres import (
     blocked_boundaries,
     merge_blocked,
     oracle_spheres,
+    segments_blocked,
     spheres_from_tracks,
 )
 from ..prediction.tracking import Tracker, TrackerConfig, Tracks, tracked_pixels
@@ -85,11 +86,13 @@ from .base import CameraPerception, Perception
 from .depth import scan_depth
 
 __all__ = [
+    "GoalPath",
     "OracleSource",
     "PredictivePerception",
     "TrackedSource",
     "TrackingConfig",
     "clear_of_vehicle",
+    "reaching_path",
 ]
 
 #: How far inside the clearance sphere of the vehicle a clipped extent stops, m
@@ -174,12 +177,105 @@ def clear_of_vehicle(spheres: MovingSpheres, position: Any, clearance: float) ->
     return replace(spheres, radii=np.where(clip, np.maximum(room, 0.0), spheres.radii))
 
 
+@dataclass(frozen=True)
+class GoalPath:
+    """The vehicle's way to its goal, as the tracked prediction's memory tests it
+    (:func:`reaching_path`).
+
+    Attributes
+    ----------
+    goal : (3,) float
+        ``G``, m (world frame).
+    speeds : tuple of float
+        The speeds the vehicle may fly toward it, m/s (``v_max`` for the destination law,
+        ``v_avoid`` while it avoids): each is tested.
+    horizon : float
+        Look-ahead, s: the way is the segment from the vehicle toward ``G`` of length
+        ``min(|G - P|, V horizon)`` at each speed ``V``.
+    clearance : float
+        ``rho``, m.
+    """
+
+    goal: NDArray[np.float64]
+    speeds: tuple[float, ...]
+    horizon: float
+    clearance: float
+
+    def __post_init__(self) -> None:
+        goal = np.asarray(self.goal, dtype=np.float64).reshape(3)
+        object.__setattr__(self, "goal", goal)
+        if not self.speeds or not all(np.isfinite(v) and v > 0.0 for v in self.speeds):
+            raise InputError(f"must be speeds > 0 m/s, got {self.speeds}", field="speeds")
+        if not self.horizon > 0.0:
+            raise InputError(f"must be > 0 s, got {self.horizon}", field="horizon")
+        if not (np.isfinite(self.clearance) and self.clearance >= 0.0):
+            raise InputError(f"must be >= 0 m, got {self.clearance}", field="clearance")
+
+
+def reaching_path(
+    tracks: Tracks, position: Any, path: GoalPath, *, n_sigma: float = 2.0
+) -> BoolArray:
+    """Which tracks can still reach the vehicle on its way to the goal: (T,) bool.
+
+    A track's predicted extent (:func:`spheres_from_tracks`, its uncertainty growing with
+    the look-ahead; clipped clear of the vehicle as the scan clips it,
+    :func:`clear_of_vehicle`) reaches the way when it comes within ``rho`` of the segment
+    from ``P`` toward ``G`` at the time the vehicle, flying it at one of ``path.speeds``,
+    would be there (:func:`~vcnav_perception.prediction.moving_spheres.segments_blocked`).
+    One that has passed (the vehicle is ahead of it, or it is moving off faster than its
+    uncertainty grows) or has gone away no longer does. Tracks the prediction does not
+    use (not moving, velocity unknown) reach nothing.
+
+    Parameters
+    ----------
+    tracks : Tracks
+        A snapshot, at its own time.
+    position : (3,) float
+        ``P``, the vehicle's position at the snapshot's time, m.
+    path : GoalPath
+    n_sigma : float
+        As :attr:`TrackingConfig.n_sigma`.
+    """
+    out = np.zeros(len(tracks), dtype=bool)
+    p = np.asarray(position, dtype=np.float64).reshape(3)
+    to_goal = path.goal - p
+    distance = float(np.linalg.norm(to_goal))
+    if not len(tracks) or not distance > 0.0:
+        return out
+    direction = to_goal / distance
+    if tracks.seen_covariance is not None:
+        tracks = replace(tracks, covariance=tracks.seen_covariance)
+    spheres = clear_of_vehicle(
+        spheres_from_tracks(tracks, tracks.time, n_sigma=n_sigma), p, path.clearance
+    )
+    row = {int(i): k for k, i in enumerate(tracks.ids)}
+    for j in range(len(spheres)):  # a few tracks: one exact test per track and speed
+        piece = MovingSpheres(*(getattr(spheres, f)[j : j + 1] for f in _PIECE_FIELDS))
+        for v in path.speeds:
+            length = min(distance, v * path.horizon)
+            if segments_blocked(p, direction, length, v, piece, path.clearance):
+                out[row[int(spheres.source[j])]] = True
+                break
+    return out
+
+
+_PIECE_FIELDS = ("centers", "velocities", "radii", "growth", "tau_start", "tau_end", "source")
+
+
 # --------------------------------------------------------------------------- sources
 class TrackedSource:
     """Predicted extents from tracks of the depth stream (``prediction: tracked``).
 
     Holds a :class:`~vcnav_perception.prediction.tracking.Tracker` and nothing of the scene: what it
     knows comes from the frames :meth:`predict` is given.
+
+    Parameters
+    ----------
+    config : TrackingConfig
+    path : GoalPath, optional
+        The vehicle's way to its goal: a track out of view is remembered while it can still
+        reach it (:func:`reaching_path`, the tracker's ``reaches_path``), beyond
+        ``persist_time``. ``None``: ``persist_time`` alone.
 
     Attributes
     ----------
@@ -189,8 +285,9 @@ class TrackedSource:
 
     name = "tracked"
 
-    def __init__(self, config: TrackingConfig):
+    def __init__(self, config: TrackingConfig, path: GoalPath | None = None):
         self.config = config
+        self.path = path
         self.tracker = Tracker(config.tracker)
         self.tracks: Tracks | None = None
         self._updated: Tracks | None = None  # the last snapshot the tracker made
@@ -204,7 +301,15 @@ class TrackedSource:
                 field="perception.prediction",
             )
         if self._updated is None or self._frames % self.config.every == 0:
-            self._updated = self.tracker.update(frame)
+            reach = None
+            path, pose = self.path, frame.T_world_cam
+            if path is not None and pose is not None:
+                position = np.asarray(pose, dtype=np.float64)[:3, 3]
+
+                def reach(tracks: Tracks) -> BoolArray:
+                    return reaching_path(tracks, position, path, n_sigma=self.config.n_sigma)
+
+            self._updated = self.tracker.update(frame, reaches_path=reach)
         self._frames += 1
         self.tracks = self._updated.predicted(t)
         return spheres_from_tracks(self.tracks, t, n_sigma=self.config.n_sigma)

@@ -117,6 +117,7 @@ sort per cluster for the median of step 3).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
 from typing import Any
@@ -747,6 +748,9 @@ class Tracks:
         track was born (module docstring, step 8): the tracks the prediction uses; the
         others stand for static structure and stay in the instantaneous test. ``None``
         (a snapshot made without it): every confirmed track.
+    seen_covariance : (T, 2, 2) float or None
+        :attr:`covariance` as the track's last update left it (what it was known to when
+        last seen; it does not grow while the track coasts). ``None``: not recorded.
     """
 
     time: float
@@ -761,6 +765,7 @@ class Tracks:
     seen: BoolArray
     accel_psd: float = 0.0
     moving: BoolArray | None = None
+    seen_covariance: FloatArray | None = None
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -803,6 +808,7 @@ class Tracks:
             seen=np.zeros_like(self.seen),
             accel_psd=self.accel_psd,
             moving=self.moving,
+            seen_covariance=self.seen_covariance,
         )
 
 
@@ -831,6 +837,7 @@ class _State:
     last_seen: FloatArray = field(default_factory=lambda: np.zeros(0))
     moving: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     birth: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    seen_cov: FloatArray = field(default_factory=lambda: np.zeros((0, 2, 2)))
 
     def select(self, keep: BoolArray) -> None:
         for f in fields(self):
@@ -1025,10 +1032,22 @@ class Tracker:
                 st.vel[rows[over]] *= (self.config.max_speed / speed[over])[:, None]
 
     # -- one frame ---------------------------------------------------------------------
-    def update(self, frame: DepthFrame) -> Tracks:
+    def update(
+        self, frame: DepthFrame, *, reaches_path: Callable[[Tracks], BoolArray] | None = None
+    ) -> Tracks:
         """Take one depth frame (with pose and timestamp) and return the tracks at its time.
 
         An unusable frame (``frame.valid`` false) only predicts the tracks forward.
+
+        Parameters
+        ----------
+        frame : DepthFrame
+        reaches_path : callable, optional
+            ``reaches_path(tracks) -> (T,) bool``: which tracks of a snapshot (at the
+            frame's time, before any is dropped) can still reach the vehicle's way to its
+            goal (module docstring, step 7). A confirmed track out of view or hidden is
+            kept while this says so, beyond ``persist_time`` (up to ``max_coast_std``).
+            ``None``: only ``persist_time`` holds the memory.
 
         Raises
         ------
@@ -1051,7 +1070,12 @@ class Tracker:
         st.confirmed |= st.hits >= cfg.confirm_hits
         moved = np.linalg.norm(st.pos - st.birth, axis=1) > cfg.static_displacement
         st.moving |= st.confirmed & st.velocity_known & moved
-        keep, missed = self._alive(seen, camera, pose, depth, t)
+        reach = None
+        if reaches_path is not None and len(st.ids):
+            reach = np.asarray(reaches_path(self._snapshot(t, seen)), dtype=bool)
+            if reach.shape != st.ids.shape:
+                raise ValueError(f"reaches_path gave shape {reach.shape}, not {st.ids.shape}")
+        keep, missed = self._alive(seen, camera, pose, depth, t, reach)
         lost = int(np.count_nonzero(st.moving & missed & ~keep))
         st.select(keep)
         seen = seen[keep]
@@ -1089,6 +1113,7 @@ class Tracker:
         st.extent[rows[whole]] = np.maximum(st.extent[rows[whole]], grown)
         st.hits[rows] += 1
         st.last_seen[rows] = t
+        st.seen_cov[rows] = st.cov[rows]
         seen = np.zeros(len(st.ids), dtype=bool)
         seen[rows] = True
         taken = np.zeros(len(objects), dtype=bool)
@@ -1131,6 +1156,7 @@ class Tracker:
                 last_seen=np.full(n, t),
                 moving=np.zeros(n, dtype=bool),
                 birth=np.array(centers, dtype=np.float64).reshape(n, 3),
+                seen_cov=cov.copy(),
             )
         )
         self._next_id += n
@@ -1142,13 +1168,18 @@ class Tracker:
         pose: FloatArray,
         depth: NDArray[Any] | None,
         t: float,
+        reach: BoolArray | None = None,
     ) -> tuple[BoolArray, BoolArray]:
         """Which tracks survive this frame (module docstring, step 7), and which the camera
-        saw through."""
+        saw through. ``reach`` (T,): which can still reach the vehicle's way to its goal
+        (``None``: not known)."""
         st = self._state
         cfg = self.config
         unseen = t - st.last_seen
-        coasting = (unseen <= cfg.persist_time) & (np.sqrt(st.cov[:, 0, 0]) <= cfg.max_coast_std)
+        remembered = unseen <= cfg.persist_time
+        if reach is not None:
+            remembered |= reach
+        coasting = remembered & (np.sqrt(st.cov[:, 0, 0]) <= cfg.max_coast_std)
         if depth is None:  # no image: nothing was missed, only time passed
             return seen | (st.confirmed & coasting), np.zeros(len(seen), dtype=bool)
         missed = _seen_through(st.pos, st.extent, camera, pose, depth, cfg)
@@ -1170,6 +1201,7 @@ class Tracker:
             seen=seen,
             accel_psd=self.config.accel_psd,
             moving=st.moving.copy(),
+            seen_covariance=st.seen_cov.copy(),
         )
 
 
