@@ -252,6 +252,43 @@ def test_track_persists_out_of_view_then_expires():
             assert len(tr) == 0
 
 
+@pytest.mark.parametrize(("goal_y", "kept"), [(-30.0, True), (30.0, False)])
+def test_track_out_of_view_is_remembered_while_it_can_reach_the_way(goal_y, kept):
+    """The memory rule (module docstring, step 7): the sphere leaves the view sideways at
+    0.8 m/s. Toward a goal on the side it went (the vehicle, flying there at 0.8-1 m/s,
+    would meet it) the track is kept beyond ``persist_time``; toward a goal on the other
+    side (it has passed, moving off the way) it is dropped once ``persist_time`` is over."""
+    from vcnav_perception.perception.predictive import GoalPath, reaching_path
+
+    config = TrackerConfig(persist_time=2.0)
+    ball = _ball("o", [4.0, 0.0, 5.0], 0.4, [0.0, -0.8, 0.0])
+    pose = camera_pose([0.0, 0.0, 5.0], [1.0, 0.0, 0.0])
+    path = GoalPath(np.array([4.0, goal_y, 5.0]), (1.0, 0.8), np.inf, 0.25)
+    tracker = Tracker(config)
+    renderer = DepthRenderer(ObstacleSet([ball]), VGA)
+    history = []
+    for t in DT * np.arange(110):
+        frame = DepthFrame(renderer.render(pose, t), VGA, pose, t)
+        tracks = tracker.update(frame, reaches_path=lambda tr: reaching_path(tr, pose[:3, 3], path))
+        history.append((t, tracks))
+    last_seen = max(t for t, tr in history if len(tr) and tr.seen[0])
+    assert 4.0 < last_seen < 6.0
+    late = [tr for t, tr in history if t > last_seen + config.persist_time + 1e-9]
+    assert late  # the flight goes on past persist_time
+    assert all(len(tr) == (1 if kept else 0) for tr in late)
+    if kept:  # what is kept is the track the prediction uses, not a placeholder
+        assert len(spheres_from_tracks(late[-1], late[-1].time)) == 1
+
+
+def test_reaches_path_must_give_one_flag_per_track():
+    tracker = Tracker(TrackerConfig(stride=8))
+    ball = _ball("o", [4.0, 0.0, 5.0], 0.4)
+    pose = camera_pose([0.0, 0.0, 5.0], [1.0, 0.0, 0.0])
+    depth = DepthRenderer(ObstacleSet([ball]), VGA).render(pose, 0.0)
+    with pytest.raises(ValueError, match="reaches_path"):
+        tracker.update(DepthFrame(depth, VGA, pose, 0.0), reaches_path=lambda tr: [True, True])
+
+
 def test_coasting_track_stays_predicted_as_its_uncertainty_grows():
     """Regression: a track out of view coasts with a growing velocity uncertainty; it must
     stay in the prediction (with a growing extent), not drop out once that uncertainty
