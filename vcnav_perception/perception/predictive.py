@@ -18,7 +18,8 @@ scan at time ``t``:
        nothing
        else (it holds no reference to the scenario's obstacles); its confirmed tracks whose
        velocity is known, *in view or not* (a track persists ``persist_time`` after it was
-       last seen: the memory of an obstacle now abeam), by
+       last seen, and beyond while it can still reach the vehicle's way to its goal,
+       :func:`reaching_path`: the memory of an obstacle now abeam), by
        :func:`~vcnav_perception.prediction.moving_spheres.spheres_from_tracks`. Needs a backend
        whose
        scans come with depth frames (``depth``, or a plug-in camera).
@@ -217,14 +218,28 @@ def reaching_path(
 ) -> BoolArray:
     """Which tracks can still reach the vehicle on its way to the goal: (T,) bool.
 
-    A track's predicted extent (:func:`spheres_from_tracks`, its uncertainty growing with
-    the look-ahead; clipped clear of the vehicle as the scan clips it,
-    :func:`clear_of_vehicle`) reaches the way when it comes within ``rho`` of the segment
-    from ``P`` toward ``G`` at the time the vehicle, flying it at one of ``path.speeds``,
-    would be there (:func:`~vcnav_perception.prediction.moving_spheres.segments_blocked`).
-    One that has passed (the vehicle is ahead of it, or it is moving off faster than its
-    uncertainty grows) or has gone away no longer does. Tracks the prediction does not
-    use (not moving, velocity unknown) reach nothing.
+    A track's predicted extent (:func:`spheres_from_tracks` at the snapshot's time, with
+    the uncertainty the track had when it was last seen,
+    :attr:`~vcnav_perception.prediction.tracking.Tracks.seen_covariance`, growing with the
+    look-ahead by ``n_sigma`` of that velocity 1-sigma; clipped clear of the vehicle as the
+    scan clips it, :func:`clear_of_vehicle`) reaches the way when it comes within ``rho``
+    of the segment from ``P`` toward ``G`` at the time the vehicle, flying it at one of
+    ``path.speeds``, would be there
+    (:func:`~vcnav_perception.prediction.moving_spheres.segments_blocked`). One that has
+    passed (the vehicle is ahead of it, or it is moving off the way) or has gone away no
+    longer does. Tracks the prediction does not use (not moving, velocity unknown) reach
+    nothing.
+
+    Why the uncertainty as last seen, not as grown since: the question is whether the
+    obstacle *as the tracker last saw it* has passed. The coasting filter's position
+    1-sigma grows with the acceleration noise as ``t^1.5`` (0.05 m at the last view of
+    ``rear_left_v050``, 0.95 m 5 s later, 8 m after 26 s, while the estimate stayed within
+    0.2 m of the crosser), so with it every track out of view reaches the way for ever
+    and only ``max_coast_std`` ends the memory, as fragile as ``persist_time`` (measured:
+    collided at 1.0 and 2.0 m, avoided at 1.5 and 3.0 m). The uncertainty carried from
+    the last view without acceleration noise (``q = 0``) kept the crosser beside a
+    fleeing UAV until the run was trapped. The planner still avoids the track's full,
+    grown prediction while it is remembered.
 
     Parameters
     ----------
@@ -269,6 +284,20 @@ class TrackedSource:
     Holds a :class:`~vcnav_perception.prediction.tracking.Tracker` and nothing of the scene: what it
     knows comes from the frames :meth:`predict` is given.
 
+    Each track is predicted with the uncertainty its last update left
+    (:attr:`~vcnav_perception.prediction.tracking.Tracks.seen_covariance`): a track in view
+    with that of this frame, a remembered one (out of view, hidden) with that of its last
+    view, moved along its velocity estimate and growing with the look-ahead by ``n_sigma``
+    of that velocity 1-sigma. The filter's own covariance, which keeps growing while a
+    track coasts (the acceleration noise), stays in :attr:`tracks`. Avoiding that grown
+    extent made the UAV flee from what it remembered: on ``rear_left_v050`` the coasting
+    position 1-sigma reached 0.95 m 5 s after the last view and 8 m after 26 s (the
+    estimate stayed within 0.2 m of the crosser); kept while it could reach the way
+    (:func:`reaching_path`), the grown extent pushed the UAV 16 m off its way (59 s to the
+    goal, 36 s with the last view's uncertainty), and on held-out episode
+    ``gen-s1-e00070`` it trapped the UAV behind a slow crosser. What this does not cover:
+    an obstacle that changes its velocity while out of view.
+
     Parameters
     ----------
     config : TrackingConfig
@@ -312,7 +341,10 @@ class TrackedSource:
             self._updated = self.tracker.update(frame, reaches_path=reach)
         self._frames += 1
         self.tracks = self._updated.predicted(t)
-        return spheres_from_tracks(self.tracks, t, n_sigma=self.config.n_sigma)
+        remembered = self.tracks
+        if remembered.seen_covariance is not None:  # as last seen (class docstring)
+            remembered = replace(remembered, covariance=remembered.seen_covariance)
+        return spheres_from_tracks(remembered, t, n_sigma=self.config.n_sigma)
 
 
 class OracleSource:

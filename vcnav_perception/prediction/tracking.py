@@ -87,7 +87,14 @@ Per frame (:meth:`Tracker.update`):
    after ``miss_time`` seconds); otherwise (out of view, hidden behind a nearer surface, or
    something within its extent that is too near or too cut to be clustered) it persists for
    ``persist_time`` seconds after it was last seen, predicted forward: the memory of an
-   obstacle that is now abeam of the UAV.
+   obstacle that is now abeam of the UAV. Given the vehicle's way to its goal
+   (:meth:`Tracker.update`'s ``reaches_path``; the tracked prediction passes
+   :func:`~vcnav_perception.perception.predictive.reaching_path`) it is kept beyond that
+   while its predicted extent can still reach the vehicle on that way, and dropped once it
+   can no longer (it has passed, or gone away); ``max_coast_std`` bounds both. A fixed
+   memory alone was fragile (issue 20, the rear crossers at ``v_obs``: a crosser lost
+   from the forward view for 5 s was dropped while it was still closing on the way back
+   to the goal, and the UAV turned into it; 6-8 s avoided it, 10 s collided again).
 8. **Static structure is background.** The centres are in the world frame (the UAV's own
    motion is taken out by the pose), so what stands still stays where it was first seen.
    A track is *moving* (:attr:`Tracks.moving`) once it is confirmed, its velocity known,
@@ -194,8 +201,13 @@ class TrackerConfig:
         A confirmed track the camera sees through (module docstring) for this long after it
         was last seen is dropped, s.
     persist_time : float
-        Any other confirmed track (out of view, hidden) is kept this long after it was last
-        seen, s.
+        Any other confirmed track (out of view, hidden) is kept at least this long after it
+        was last seen, s; longer while it can still reach the vehicle's way to its goal,
+        when :meth:`Tracker.update` is told that (``reaches_path``; the tracked prediction
+        does: module docstring, step 7).
+    max_coast_std : float
+        A track out of view or hidden is dropped once its per-axis position 1-sigma grows
+        past this, m, whatever the two rules above say (``inf``: never on that account).
     extent_margin : float
         Added to every track's extent radius, m.
     truncated_std : float
