@@ -238,8 +238,8 @@ def reaching_path(
     and only ``max_coast_std`` ends the memory, as fragile as ``persist_time`` (measured:
     collided at 1.0 and 2.0 m, avoided at 1.5 and 3.0 m). The uncertainty carried from
     the last view without acceleration noise (``q = 0``) kept the crosser beside a
-    fleeing UAV until the run was trapped. The planner still avoids the track's full,
-    grown prediction while it is remembered.
+    fleeing UAV until the run was trapped. The planner avoids a remembered track with
+    the same uncertainty (:class:`TrackedSource`).
 
     Parameters
     ----------
