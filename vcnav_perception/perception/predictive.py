@@ -143,8 +143,9 @@ def clear_of_vehicle(spheres: MovingSpheres, position: Any, clearance: float) ->
     A track's predicted radius is its extent plus ``n_sigma`` standard deviations of its
     position, which are large while it is seen only in part, or was when last seen (a
     remembered obstacle abeam). Once ``|P - c_j| <= r_j + rho`` the piece blocks every
-    boundary at its common start ``P`` (``s = 0``): every cone is blocked whatever the direction, the planner
-    falls back to the farthest measured range, and the fallback ignores *every* prediction,
+    boundary at its common start ``P`` (``s = 0``): every cone is blocked whatever the
+    direction, the planner falls back to the farthest measured range, and the fallback
+    ignores *every* prediction,
     the well-tracked ones included (issue 20: held-out episode ``gen-s1-e00010``, a static
     L-block and a slow pillar remembered beside the UAV at 2.9-3.3 m radius kept every cone
     blocked for 15 s, and the fallback flew into a crosser tracked to 0.05 m). The vehicle
