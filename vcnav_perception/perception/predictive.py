@@ -145,10 +145,10 @@ def clear_of_vehicle(spheres: MovingSpheres, position: Any, clearance: float) ->
     remembered obstacle abeam). Once ``|P - c_j| <= r_j + rho`` the piece blocks every
     boundary at its common start ``P`` (``s = 0``): every cone is blocked whatever the
     direction, the planner falls back to the farthest measured range, and the fallback
-    ignores *every* prediction,
-    the well-tracked ones included (issue 20: held-out episode ``gen-s1-e00010``, a static
-    L-block and a slow pillar remembered beside the UAV at 2.9-3.3 m radius kept every cone
-    blocked for 15 s, and the fallback flew into a crosser tracked to 0.05 m). The vehicle
+    ignores *every* prediction, the well-tracked ones included (issue 20: held-out episode
+    ``gen-s1-e00010``, a static L-block and a slow pillar remembered beside the UAV at
+    2.9-3.3 m radius kept every cone blocked for 15 s, and the fallback flew into a
+    crosser tracked to 0.05 m). The vehicle
     is where it is, and not inside an obstacle (else it has collided, whatever it does
     next), so a piece whose radius at ``tau = 0`` reaches it is cut to stop ``VEHICLE_GAP``
     short of the clearance sphere ``|P - c_j| - rho``; its growth is kept, so boundaries
