@@ -9,10 +9,13 @@ import dataclasses
 import numpy as np
 import pytest
 from helpers import tracks_snapshot
+from paths import REPO_ROOT
 
 from vcnav_perception._shared.errors import InputError
 from vcnav_perception.perception.predictive import GoalPath, reaching_path
 from vcnav_perception.prediction.tracking import Tracks
+from vcnav_perception.scenario import load_scenario
+from vcnav_perception.simulation import simulate
 
 PATH = GoalPath(np.array([30.0, 0.0, 5.0]), (1.0, 0.8), np.inf, 0.25)
 UAV = np.array([0.0, 0.0, 5.0])
@@ -86,3 +89,18 @@ def test_goal_path_refuses_bad_values(speeds, horizon, clearance, field):
     with pytest.raises(InputError) as err:
         GoalPath(np.zeros(3), speeds, horizon, clearance)
     assert err.value.field == field
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["rear_left_v050", "rear_right_v050"])
+@pytest.mark.parametrize("planner", ["vcone", "vcone-modified"])
+def test_rear_crosser_at_v_obs_is_avoided(name, planner):
+    """Issue 20, item 6: a crosser from the rear at ``v_obs`` leaves the forward view for
+    longer than ``persist_time``; with a fixed memory the track was dropped while the
+    crosser could still reach the way to the goal and the UAV turned back into it. The
+    memory now holds while it can (:func:`reaching_path`)."""
+    path = REPO_ROOT / "data" / "scenarios" / "crossing" / f"{name}.yaml"
+    scenario = load_scenario(path).with_overrides(perception="depth", prediction="tracked")
+    summary = simulate(scenario, planner).summary
+    assert summary["outcome"] == "reached", summary
+    assert summary["min_clearance_m"] > 0.0

@@ -6,7 +6,6 @@ flies them (``vcnav generate --seed 1 --first I`` writes the same files)."""
 from __future__ import annotations
 
 import pytest
-from paths import REPO_ROOT
 
 from vcnav_perception.batch.generate import (
     GeneratorConfig,
@@ -14,7 +13,6 @@ from vcnav_perception.batch.generate import (
     episode_seed,
     generate_scenario,
 )
-from vcnav_perception.scenario import load_scenario
 from vcnav_perception.simulation import simulate
 
 CONFIG = GeneratorConfig(crowd=(0, 3), crossers=(1, 2), speed=(0.5, 1.0))
@@ -36,21 +34,6 @@ CONFIG = GeneratorConfig(crowd=(0, 3), crossers=(1, 2), speed=(0.5, 1.0))
 def test_held_out_episode_is_flown_without_collision(index, planner):
     generated = generate_scenario(episode_seed(1, index), CONFIG, name=episode_name(1, index))
     scenario = generated.scenario().with_overrides(perception="depth", prediction="tracked")
-    summary = simulate(scenario, planner).summary
-    assert summary["outcome"] == "reached", summary
-    assert summary["min_clearance_m"] > 0.0
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("name", ["rear_left_v050", "rear_right_v050"])
-@pytest.mark.parametrize("planner", ["vcone", "vcone-modified"])
-def test_rear_crosser_at_v_obs_is_avoided(name, planner):
-    """Issue 20, item 6: a crosser from the rear at ``v_obs`` leaves the forward view for
-    longer than ``persist_time``; with a fixed memory the track was dropped while the
-    crosser could still reach the way to the goal and the UAV turned back into it. The
-    memory now holds while it can (``perception/predictive.py``: ``reaching_path``)."""
-    path = REPO_ROOT / "data" / "scenarios" / "crossing" / f"{name}.yaml"
-    scenario = load_scenario(path).with_overrides(perception="depth", prediction="tracked")
     summary = simulate(scenario, planner).summary
     assert summary["outcome"] == "reached", summary
     assert summary["min_clearance_m"] > 0.0
