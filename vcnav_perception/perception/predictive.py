@@ -18,7 +18,8 @@ scan at time ``t``:
        nothing
        else (it holds no reference to the scenario's obstacles); its confirmed tracks whose
        velocity is known, *in view or not* (a track persists ``persist_time`` after it was
-       last seen: the memory of an obstacle now abeam), by
+       last seen, and beyond while it can still reach the vehicle's way to its goal,
+       :func:`reaching_path`: the memory of an obstacle now abeam), by
        :func:`~vcnav_perception.prediction.moving_spheres.spheres_from_tracks`. Needs a backend
        whose
        scans come with depth frames (``depth``, or a plug-in camera).
@@ -73,6 +74,7 @@ from ..prediction.moving_spheres import (
     blocked_boundaries,
     merge_blocked,
     oracle_spheres,
+    segments_blocked,
     spheres_from_tracks,
 )
 from ..prediction.tracking import Tracker, TrackerConfig, Tracks, tracked_pixels
@@ -85,11 +87,13 @@ from .base import CameraPerception, Perception
 from .depth import scan_depth
 
 __all__ = [
+    "GoalPath",
     "OracleSource",
     "PredictivePerception",
     "TrackedSource",
     "TrackingConfig",
     "clear_of_vehicle",
+    "reaching_path",
 ]
 
 #: How far inside the clearance sphere of the vehicle a clipped extent stops, m
@@ -137,13 +141,14 @@ def clear_of_vehicle(spheres: MovingSpheres, position: Any, clearance: float) ->
     """Tracked extents clipped so that none holds the vehicle at the scan time.
 
     A track's predicted radius is its extent plus ``n_sigma`` standard deviations of its
-    position, which grow while it coasts out of view (a remembered obstacle abeam) or is seen
-    only in part. Once ``|P - c_j| <= r_j + rho`` the piece blocks every boundary at its
-    common start ``P`` (``s = 0``): every cone is blocked whatever the direction, the planner
-    falls back to the farthest measured range, and the fallback ignores *every* prediction,
-    the well-tracked ones included (issue 20: held-out episode ``gen-s1-e00010``, a static
-    L-block and a slow pillar remembered beside the UAV at 2.9-3.3 m radius kept every cone
-    blocked for 15 s, and the fallback flew into a crosser tracked to 0.05 m). The vehicle
+    position, which are large while it is seen only in part, or was when last seen (a
+    remembered obstacle abeam). Once ``|P - c_j| <= r_j + rho`` the piece blocks every
+    boundary at its common start ``P`` (``s = 0``): every cone is blocked whatever the
+    direction, the planner falls back to the farthest measured range, and the fallback
+    ignores *every* prediction, the well-tracked ones included (issue 20: held-out episode
+    ``gen-s1-e00010``, a static L-block and a slow pillar remembered beside the UAV at
+    2.9-3.3 m radius kept every cone blocked for 15 s, and the fallback flew into a
+    crosser tracked to 0.05 m). The vehicle
     is where it is, and not inside an obstacle (else it has collided, whatever it does
     next), so a piece whose radius at ``tau = 0`` reaches it is cut to stop ``VEHICLE_GAP``
     short of the clearance sphere ``|P - c_j| - rho``; its growth is kept, so boundaries
@@ -174,12 +179,133 @@ def clear_of_vehicle(spheres: MovingSpheres, position: Any, clearance: float) ->
     return replace(spheres, radii=np.where(clip, np.maximum(room, 0.0), spheres.radii))
 
 
+@dataclass(frozen=True)
+class GoalPath:
+    """The vehicle's way to its goal, as the tracked prediction's memory tests it
+    (:func:`reaching_path`).
+
+    Attributes
+    ----------
+    goal : (3,) float
+        ``G``, m (world frame).
+    speeds : tuple of float
+        The speeds the vehicle may fly toward it, m/s (``v_max`` for the destination law,
+        ``v_avoid`` while it avoids): each is tested.
+    horizon : float
+        Look-ahead, s: the way is the segment from the vehicle toward ``G`` of length
+        ``min(|G - P|, V horizon)`` at each speed ``V``.
+    clearance : float
+        ``rho``, m.
+    """
+
+    goal: NDArray[np.float64]
+    speeds: tuple[float, ...]
+    horizon: float
+    clearance: float
+
+    def __post_init__(self) -> None:
+        goal = np.asarray(self.goal, dtype=np.float64).reshape(3)
+        object.__setattr__(self, "goal", goal)
+        if not self.speeds or not all(np.isfinite(v) and v > 0.0 for v in self.speeds):
+            raise InputError(f"must be speeds > 0 m/s, got {self.speeds}", field="speeds")
+        if not self.horizon > 0.0:
+            raise InputError(f"must be > 0 s, got {self.horizon}", field="horizon")
+        if not (np.isfinite(self.clearance) and self.clearance >= 0.0):
+            raise InputError(f"must be >= 0 m, got {self.clearance}", field="clearance")
+
+
+def reaching_path(
+    tracks: Tracks, position: Any, path: GoalPath, *, n_sigma: float = 2.0
+) -> BoolArray:
+    """Which tracks can still reach the vehicle on its way to the goal: (T,) bool.
+
+    A track's predicted extent (:func:`spheres_from_tracks` at the snapshot's time, with
+    the uncertainty the track had when it was last seen,
+    :attr:`~vcnav_perception.prediction.tracking.Tracks.seen_covariance`, growing with the
+    look-ahead by ``n_sigma`` of that velocity 1-sigma; clipped clear of the vehicle as the
+    scan clips it, :func:`clear_of_vehicle`) reaches the way when it comes within ``rho``
+    of the segment from ``P`` toward ``G`` at the time the vehicle, flying it at one of
+    ``path.speeds``, would be there
+    (:func:`~vcnav_perception.prediction.moving_spheres.segments_blocked`). One that has
+    passed (the vehicle is ahead of it, or it is moving off the way) or has gone away no
+    longer does. Tracks the prediction does not use (not moving, velocity unknown) reach
+    nothing.
+
+    Why the uncertainty as last seen, not as grown since: the question is whether the
+    obstacle *as the tracker last saw it* has passed. The coasting filter's position
+    1-sigma grows with the acceleration noise as ``t^1.5`` (0.05 m at the last view of
+    ``rear_left_v050``, 0.95 m 5 s later, 8 m after 26 s, while the estimate stayed within
+    0.2 m of the crosser), so with it every track out of view reaches the way for ever
+    and only ``max_coast_std`` ends the memory, as fragile as ``persist_time`` (measured:
+    collided at 1.0 and 2.0 m, avoided at 1.5 and 3.0 m). The uncertainty carried from
+    the last view without acceleration noise (``q = 0``) kept the crosser beside a
+    fleeing UAV until the run was trapped. The planner avoids a remembered track with
+    the same uncertainty (:class:`TrackedSource`).
+
+    Parameters
+    ----------
+    tracks : Tracks
+        A snapshot, at its own time.
+    position : (3,) float
+        ``P``, the vehicle's position at the snapshot's time, m.
+    path : GoalPath
+    n_sigma : float
+        As :attr:`TrackingConfig.n_sigma`.
+    """
+    out = np.zeros(len(tracks), dtype=bool)
+    p = np.asarray(position, dtype=np.float64).reshape(3)
+    to_goal = path.goal - p
+    distance = float(np.linalg.norm(to_goal))
+    if not len(tracks) or not distance > 0.0:
+        return out
+    direction = to_goal / distance
+    if tracks.seen_covariance is not None:
+        tracks = replace(tracks, covariance=tracks.seen_covariance)
+    spheres = clear_of_vehicle(
+        spheres_from_tracks(tracks, tracks.time, n_sigma=n_sigma), p, path.clearance
+    )
+    row = {int(i): k for k, i in enumerate(tracks.ids)}
+    for j in range(len(spheres)):  # a few tracks: one exact test per track and speed
+        piece = MovingSpheres(*(getattr(spheres, f)[j : j + 1] for f in _PIECE_FIELDS))
+        for v in path.speeds:
+            length = min(distance, v * path.horizon)
+            if segments_blocked(p, direction, length, v, piece, path.clearance):
+                out[row[int(spheres.source[j])]] = True
+                break
+    return out
+
+
+_PIECE_FIELDS = ("centers", "velocities", "radii", "growth", "tau_start", "tau_end", "source")
+
+
 # --------------------------------------------------------------------------- sources
 class TrackedSource:
     """Predicted extents from tracks of the depth stream (``prediction: tracked``).
 
     Holds a :class:`~vcnav_perception.prediction.tracking.Tracker` and nothing of the scene: what it
     knows comes from the frames :meth:`predict` is given.
+
+    Each track is predicted with the uncertainty its last update left
+    (:attr:`~vcnav_perception.prediction.tracking.Tracks.seen_covariance`): a track in view
+    with that of this frame, a remembered one (out of view, hidden) with that of its last
+    view, moved along its velocity estimate and growing with the look-ahead by ``n_sigma``
+    of that velocity 1-sigma. The filter's own covariance, which keeps growing while a
+    track coasts (the acceleration noise), stays in :attr:`tracks`. Avoiding that grown
+    extent made the UAV flee from what it remembered: on ``rear_left_v050`` the coasting
+    position 1-sigma reached 0.95 m 5 s after the last view and 8 m after 26 s (the
+    estimate stayed within 0.2 m of the crosser); kept while it could reach the way
+    (:func:`reaching_path`), the grown extent pushed the UAV 16 m off its way (59 s to the
+    goal, 36 s with the last view's uncertainty), and on held-out episode
+    ``gen-s1-e00070`` it trapped the UAV behind a slow crosser. What this does not cover:
+    an obstacle that changes its velocity while out of view.
+
+    Parameters
+    ----------
+    config : TrackingConfig
+    path : GoalPath, optional
+        The vehicle's way to its goal: a track out of view is remembered while it can still
+        reach it (:func:`reaching_path`, the tracker's ``reaches_path``), beyond
+        ``persist_time``. ``None``: ``persist_time`` alone.
 
     Attributes
     ----------
@@ -189,8 +315,9 @@ class TrackedSource:
 
     name = "tracked"
 
-    def __init__(self, config: TrackingConfig):
+    def __init__(self, config: TrackingConfig, path: GoalPath | None = None):
         self.config = config
+        self.path = path
         self.tracker = Tracker(config.tracker)
         self.tracks: Tracks | None = None
         self._updated: Tracks | None = None  # the last snapshot the tracker made
@@ -204,10 +331,21 @@ class TrackedSource:
                 field="perception.prediction",
             )
         if self._updated is None or self._frames % self.config.every == 0:
-            self._updated = self.tracker.update(frame)
+            reach = None
+            path, pose = self.path, frame.T_world_cam
+            if path is not None and pose is not None:
+                position = np.asarray(pose, dtype=np.float64)[:3, 3]
+
+                def reach(tracks: Tracks) -> BoolArray:
+                    return reaching_path(tracks, position, path, n_sigma=self.config.n_sigma)
+
+            self._updated = self.tracker.update(frame, reaches_path=reach)
         self._frames += 1
         self.tracks = self._updated.predicted(t)
-        return spheres_from_tracks(self.tracks, t, n_sigma=self.config.n_sigma)
+        remembered = self.tracks
+        if remembered.seen_covariance is not None:  # as last seen (class docstring)
+            remembered = replace(remembered, covariance=remembered.seen_covariance)
+        return spheres_from_tracks(remembered, t, n_sigma=self.config.n_sigma)
 
 
 class OracleSource:

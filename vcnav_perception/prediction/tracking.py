@@ -121,7 +121,14 @@ Per frame (:meth:`Tracker.update`):
    after ``miss_time`` seconds); otherwise (out of view, hidden behind a nearer surface, or
    something within its extent that is too near or too cut to be clustered) it persists for
    ``persist_time`` seconds after it was last seen, predicted forward: the memory of an
-   obstacle that is now abeam of the UAV.
+   obstacle that is now abeam of the UAV. Given the vehicle's way to its goal
+   (:meth:`Tracker.update`'s ``reaches_path``; the tracked prediction passes
+   :func:`~vcnav_perception.perception.predictive.reaching_path`) it is kept beyond that
+   while its predicted extent can still reach the vehicle on that way, and dropped once it
+   can no longer (it has passed, or gone away); ``max_coast_std`` bounds both. A fixed
+   memory alone was fragile (issue 20, the rear crossers at ``v_obs``: a crosser lost
+   from the forward view for 5 s was dropped while it was still closing on the way back
+   to the goal, and the UAV turned into it; 6-8 s avoided it, 10 s collided again).
 8. **Static structure is background.** The centres are in the world frame (the UAV's own
    motion is taken out by the pose), so what stands still stays where it was first seen.
    A track is *moving* (:attr:`Tracks.moving`) once it is confirmed, its velocity known,
@@ -152,6 +159,7 @@ sort per cluster for the median of step 3).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
 from typing import Any
@@ -233,8 +241,13 @@ class TrackerConfig:
         A confirmed track the camera sees through (module docstring) for this long after it
         was last seen is dropped, s.
     persist_time : float
-        Any other confirmed track (out of view, hidden) is kept this long after it was last
-        seen, s.
+        Any other confirmed track (out of view, hidden) is kept at least this long after it
+        was last seen, s; longer while it can still reach the vehicle's way to its goal,
+        when :meth:`Tracker.update` is told that (``reaches_path``; the tracked prediction
+        does: module docstring, step 7).
+    max_coast_std : float
+        A track out of view or hidden is dropped once its per-axis position 1-sigma grows
+        past this, m, whatever the two rules above say (``inf``: never on that account).
     extent_margin : float
         Added to every track's extent radius, m.
     truncated_std : float
@@ -789,6 +802,9 @@ class Tracks:
         track was born (module docstring, step 8): the tracks the prediction uses; the
         others stand for static structure and stay in the instantaneous test. ``None``
         (a snapshot made without it): every confirmed track.
+    seen_covariance : (T, 2, 2) float or None
+        :attr:`covariance` as the track's last update left it (what it was known to when
+        last seen; it does not grow while the track coasts). ``None``: not recorded.
     """
 
     time: float
@@ -803,6 +819,7 @@ class Tracks:
     seen: BoolArray
     accel_psd: float = 0.0
     moving: BoolArray | None = None
+    seen_covariance: FloatArray | None = None
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -845,6 +862,7 @@ class Tracks:
             seen=np.zeros_like(self.seen),
             accel_psd=self.accel_psd,
             moving=self.moving,
+            seen_covariance=self.seen_covariance,
         )
 
 
@@ -873,6 +891,7 @@ class _State:
     last_seen: FloatArray = field(default_factory=lambda: np.zeros(0))
     moving: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     birth: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    seen_cov: FloatArray = field(default_factory=lambda: np.zeros((0, 2, 2)))
 
     def select(self, keep: BoolArray) -> None:
         for f in fields(self):
@@ -1067,10 +1086,22 @@ class Tracker:
                 st.vel[rows[over]] *= (self.config.max_speed / speed[over])[:, None]
 
     # -- one frame ---------------------------------------------------------------------
-    def update(self, frame: DepthFrame) -> Tracks:
+    def update(
+        self, frame: DepthFrame, *, reaches_path: Callable[[Tracks], BoolArray] | None = None
+    ) -> Tracks:
         """Take one depth frame (with pose and timestamp) and return the tracks at its time.
 
         An unusable frame (``frame.valid`` false) only predicts the tracks forward.
+
+        Parameters
+        ----------
+        frame : DepthFrame
+        reaches_path : callable, optional
+            ``reaches_path(tracks) -> (T,) bool``: which tracks of a snapshot (at the
+            frame's time, before any is dropped) can still reach the vehicle's way to its
+            goal (module docstring, step 7). A confirmed track out of view or hidden is
+            kept while this says so, beyond ``persist_time`` (up to ``max_coast_std``).
+            ``None``: only ``persist_time`` holds the memory.
 
         Raises
         ------
@@ -1093,7 +1124,12 @@ class Tracker:
         st.confirmed |= st.hits >= cfg.confirm_hits
         moved = np.linalg.norm(st.pos - st.birth, axis=1) > cfg.static_displacement
         st.moving |= st.confirmed & st.velocity_known & moved
-        keep, missed = self._alive(seen, camera, pose, depth, t)
+        reach = None
+        if reaches_path is not None and len(st.ids):
+            reach = np.asarray(reaches_path(self._snapshot(t, seen)), dtype=bool)
+            if reach.shape != st.ids.shape:
+                raise ValueError(f"reaches_path gave shape {reach.shape}, not {st.ids.shape}")
+        keep, missed = self._alive(seen, camera, pose, depth, t, reach)
         lost = int(np.count_nonzero(st.moving & missed & ~keep))
         st.select(keep)
         seen = seen[keep]
@@ -1138,6 +1174,7 @@ class Tracker:
         st.extent[rows[whole]] = np.maximum(st.extent[rows[whole]], grown)
         st.hits[rows] += 1
         st.last_seen[rows] = t
+        st.seen_cov[rows] = st.cov[rows]
         seen = np.zeros(len(st.ids), dtype=bool)
         seen[rows] = True
         taken = np.zeros(len(objects), dtype=bool)
@@ -1180,6 +1217,7 @@ class Tracker:
                 last_seen=np.full(n, t),
                 moving=np.zeros(n, dtype=bool),
                 birth=np.array(centers, dtype=np.float64).reshape(n, 3),
+                seen_cov=cov.copy(),
             )
         )
         self._next_id += n
@@ -1191,13 +1229,18 @@ class Tracker:
         pose: FloatArray,
         depth: NDArray[Any] | None,
         t: float,
+        reach: BoolArray | None = None,
     ) -> tuple[BoolArray, BoolArray]:
         """Which tracks survive this frame (module docstring, step 7), and which the camera
-        saw through."""
+        saw through. ``reach`` (T,): which can still reach the vehicle's way to its goal
+        (``None``: not known)."""
         st = self._state
         cfg = self.config
         unseen = t - st.last_seen
-        coasting = (unseen <= cfg.persist_time) & (np.sqrt(st.cov[:, 0, 0]) <= cfg.max_coast_std)
+        remembered = unseen <= cfg.persist_time
+        if reach is not None:
+            remembered |= reach
+        coasting = remembered & (np.sqrt(st.cov[:, 0, 0]) <= cfg.max_coast_std)
         if depth is None:  # no image: nothing was missed, only time passed
             return seen | (st.confirmed & coasting), np.zeros(len(seen), dtype=bool)
         missed = _seen_through(st.pos, st.extent, camera, pose, depth, cfg)
@@ -1219,6 +1262,7 @@ class Tracker:
             seen=seen,
             accel_psd=self.config.accel_psd,
             moving=st.moving.copy(),
+            seen_covariance=st.seen_cov.copy(),
         )
 
 
