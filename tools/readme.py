@@ -640,7 +640,7 @@ SEQUENCE_SPEED_TARGETS: dict[float, float] = {0.0: 1.25, 0.25: 1.5}
 #: turn until there are this many, read with these settings (cones scaled to the room, as in
 #: the accuracy guide).
 SEQUENCE_SPEED_REAL_FRAMES = 60
-SEQUENCE_SPEED_REAL = {"format": "7scenes", "intrinsics": "518.0,519.0,325.5,253.5",
+SEQUENCE_SPEED_REAL: dict[str, Any] = {"format": "7scenes", "intrinsics": "518.0,519.0,325.5,253.5",
                        "cone_height": 1.5}  # fmt: skip
 
 
@@ -651,7 +651,12 @@ def _real_7scenes(folder: Path, count: int) -> Path:
     import numpy as np
 
     source = sorted((_shared_depth() / "slambook2_ch5_rgbd" / "depth").glob("*.pgm"))
-    frames = [cv2.imread(str(p), cv2.IMREAD_UNCHANGED) for p in source]
+    frames = []
+    for path in source:
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if image is None:
+            raise SystemExit(f"{path}: cannot read this shared frame")
+        frames.append(image)
     seq = folder / "seq-01"
     seq.mkdir(parents=True, exist_ok=True)
     for i in range(count):
@@ -669,7 +674,7 @@ def _sequence_speed(work: Path, workers: int = 1) -> str:
                   "--out", str(work / "sequence-speed-flight"), "-q"])  # fmt: skip
     real = _real_7scenes(work / "sequence-speed-real", SEQUENCE_SPEED_REAL_FRAMES)
     flags = " ".join(f"--{k.replace('_', '-')} {v}" for k, v in SEQUENCE_SPEED_REAL.items())
-    sources = [
+    sources: list[tuple[str, dict[str, Any]]] = [
         (f"The team's recording: `vcnav simulate {SEQUENCE_SPEED_SCENARIO} --record DIR` "
          f"(every step), then `vcnav bench sequence DIR --scenario {SEQUENCE_SPEED_SCENARIO} "
          f"--rounds {SEQUENCE_SPEED_ROUNDS}`",
