@@ -1302,12 +1302,35 @@ def drift(old: str, new: str) -> list[str]:
     return problems
 
 
+def code_stamp(root: Path = ROOT) -> str:
+    """12 hex digits of a hash of what the blocks' runs depend on: the package's sources, its
+    shipped data, meshes and pipelines, and this tool. A ``--work`` folder keeps its runs
+    under it, so a block made again after a change of code resumes only runs of the same
+    code, never stale ones."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    files = [
+        *sorted((root / "vcnav_perception").rglob("*.py")),
+        *sorted(
+            p for d in ("data", "meshes", "pipelines") for p in (root / d).rglob("*") if p.is_file()
+        ),
+        Path(__file__).resolve(),
+    ]
+    for path in files:
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:12]
+
+
 def _run(names: Sequence[str], workers: int = 1, work: Path | None = None) -> dict[str, str]:
     unknown = [n for n in names if n not in BLOCKS]
     if unknown:
         raise SystemExit(f"unknown block(s) {unknown}; known: {', '.join(BLOCKS)}")
-    if work is not None:  # kept: the runs behind the blocks, for a look
+    if work is not None:  # kept: the runs behind the blocks, for a look, per code
+        work = work / f"code-{code_stamp()}"
         work.mkdir(parents=True, exist_ok=True)
+        print(f"runs behind the blocks in {work}", file=sys.stderr)
         return {name: BLOCKS[name].make(work, workers) for name in names}
     with tempfile.TemporaryDirectory(prefix="vcnav-readme-") as scratch:
         return {name: BLOCKS[name].make(Path(scratch), workers) for name in names}
@@ -1440,7 +1463,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     )  # fmt: skip
     parser.add_argument(
         "--work", type=Path, default=None,
-        help="keep the runs behind the blocks in this folder (default: a temporary one)",
+        help="keep the runs behind the blocks in this folder, under a stamp of the code (a "
+        "block made again with the same code resumes them; default: a temporary folder)",
     )  # fmt: skip
     args = parser.parse_args(argv)
     if args.where:

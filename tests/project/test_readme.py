@@ -394,3 +394,20 @@ def test_demo_rows_do_not_hang_on_the_last_bit(tmp_path, ulps):
     summaries = run_comparison(scenarios, DEMO_PLANNERS, tmp_path, run_plots=False)
     table = format_table(summaries, "markdown")
     assert drift(demo.split("\n\n")[0], table) == []
+
+
+def test_work_folders_are_kept_per_code_so_no_block_resumes_stale_runs(tmp_path):
+    from readme import code_stamp
+
+    (tmp_path / "vcnav_perception").mkdir()
+    (tmp_path / "data").mkdir()
+    source, data = tmp_path / "vcnav_perception" / "a.py", tmp_path / "data" / "s.yaml"
+    source.write_text("x = 1\n")
+    data.write_text("a: 1\n")
+    first = code_stamp(tmp_path)
+    assert code_stamp(tmp_path) == first
+    source.write_text("x = 2\n")
+    assert code_stamp(tmp_path) != first
+    source.write_text("x = 1\n")
+    data.write_text("a: 2\n")
+    assert code_stamp(tmp_path) != first
