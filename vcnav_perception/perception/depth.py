@@ -268,6 +268,17 @@ def _hole_mask(invalid: BoolArray) -> BoolArray:
     return cv2.morphologyEx(invalid.astype(np.uint8), cv2.MORPH_OPEN, kernel).astype(bool)
 
 
+def _all_of_runs(a: BoolArray, k: int, axis: int) -> BoolArray:
+    """Whether all ``k`` consecutive entries along ``axis`` of ``a`` are true: ``a``'s
+    shape with ``a.shape[axis] - k + 1`` along ``axis`` (entry ``i``: ``a[i : i + k]``)."""
+    n = a.shape[axis] - k + 1
+    head = (slice(None),) * axis
+    out = a[(*head, slice(0, n))].copy()
+    for shift in range(1, k):
+        out &= a[(*head, slice(shift, shift + n))]
+    return out
+
+
 def _dropout_reading(
     z: NDArray[Any] | RawDepth, centres: NDArray[np.intp], min_range: float, max_range: float
 ) -> FloatArray:
@@ -285,8 +296,9 @@ def _dropout_reading(
     # off the image counts as invalid for the erosion (OpenCV's border), as in _hole_mask
     invalid = np.isnan(values)
     k = NEAR_HOLE_PX
-    windows = np.lib.stride_tricks.sliding_window_view(invalid, (k, k), axis=(1, 2))
-    eroded = windows.all(axis=(3, 4))  # (K, k, k): the all-invalid k-squares around each pixel
+    # (K, k, k): the all-invalid k-squares around each pixel (the erosion is separable: all
+    # of k consecutive columns, then of k consecutive rows of that)
+    eroded = _all_of_runs(_all_of_runs(invalid, k, axis=2), k, axis=1)
     half = k // 2
     centred_on = on[:, half : half + k, half : half + k]  # ... whose centre is on the image
     hole = np.any(eroded & centred_on, axis=(1, 2))
@@ -604,11 +616,18 @@ def _tile_minima(
     return out.ravel()
 
 
-#: Above this many fine tiles to visit, sparse passes come first, each followed by a
-#: second cull: the middle pixel of each tile, then 3 more on a stride of 4 rows and
-#: columns (positions in a tile's row-major pixels, ``TILE_SIZE`` 8).
+#: Sparse passes over the fine tiles left to visit, each followed by a second cull: the
+#: middle pixel of each tile when more than 32 are left, then 3 more on a stride of 4 rows
+#: and columns when more than 128 are (positions in a tile's row-major pixels,
+#: ``TILE_SIZE`` 8). A pass costs about a cull (a fixed NumPy overhead of a fraction of a
+#: millisecond) and pays when the cull after it drops more tiles than that buys: the
+#: second, 3 pixels a tile, dropped a few of some 50 tiles on room-like frames.
 _SPARSE_TILES = 32
-_SPARSE_PASSES = (np.array([4 * 8 + 4]), np.array([0, 4, 4 * 8]))
+_SPARSE_PASSES = ((32, np.array([4 * 8 + 4])), (128, np.array([0, 4, 4 * 8])))
+#: With more fine tiles in reach than this, the coarse tiles are culled first (one cull
+#: of the coarse tiles and one of the fine tiles of those left, rather than one cull of
+#: every fine tile in reach: the fixed cost of a cull against its cost per tile).
+_COARSE_FIRST = 1024
 
 
 def _tile_keys(raw: NDArray[np.uint16], first: int, size: int) -> NDArray[np.uint16]:
@@ -642,11 +661,12 @@ def _raw_tiles_blocked(
     Only one pass reads the whole image: the smallest raw key of each fine tile
     (:func:`_tile_keys`), which with :attr:`_RawReach.lower` and the tile's smallest ray
     norm bounds the range of the tile's pixels in reach from below. Then, without
-    looking at pixels, the coarse tiles that may block a boundary left open are found
-    (:func:`.tiles.open_tiles`), then their fine tiles that may; the pixels of those are
-    read (in reach as :func:`_in_reach` finds them, the same ranges) and tested exactly
-    (with many tiles, sparse passes first, each followed by another cull). A tile whose bound is
-    ``<= rho`` is read first: a pixel in reach that near blocks every boundary, as in
+    looking at pixels, the tiles that may block a boundary left open are found
+    (:func:`.tiles.open_tiles`; with many, the coarse tiles first, then their fine
+    tiles); the pixels of those are read (in reach as :func:`_in_reach` finds them, the
+    same ranges) and tested exactly (with many tiles, sparse passes first, each followed
+    by another cull), on the cones that still have an open boundary. A tile whose bound
+    is ``<= rho`` is read first: a pixel in reach that near blocks every boundary, as in
     :func:`_pixels_blocked`; else its bound becomes its pixels' true smallest range.
     """
     half_angles, lengths = cones.half_angles[which], cones.lengths[which]
@@ -654,6 +674,7 @@ def _raw_tiles_blocked(
     fine, coarse = levels.fine, levels.coarse
     raw, metres, norms = z.values, z.table.metres, levels.norms
     first, last, measured = thresholds.first, thresholds.last, thresholds.measured
+    matrix = frame.matrix
 
     def ranges(pixels: NDArray[np.intp]) -> FloatArray:
         """The ranges (m) of flat ``pixels`` (any shape, -1 padding), ``inf`` where not
@@ -664,11 +685,21 @@ def _raw_tiles_blocked(
         ok = inside & (values >= first) & (values <= last.take(at)) & measured[values]
         return np.where(ok, metres.take(values) * norms.take(at), np.inf)
 
-    def exact(pixels: NDArray[np.intp], r: FloatArray) -> BoolArray:
+    def test(pixels: NDArray[np.intp]) -> None:
+        """Or the exact test of ``pixels`` (flat, -1 padding) into ``blocked``, on the
+        cones with an open boundary (the others' rows are all true already)."""
+        r = ranges(pixels)
         keep = np.isfinite(r)
-        pixels, r = pixels[keep], r[keep]
-        units = levels.directions[pixels] @ frame.matrix
-        return points_blocked(r, units, half_angles, lengths, m, rho)
+        if not np.any(keep):
+            return
+        live = ~np.all(blocked, axis=1)
+        units = levels.directions[pixels[keep]] @ matrix
+        if np.all(live):
+            blocked[...] |= points_blocked(r[keep], units, half_angles, lengths, m, rho)
+        else:
+            blocked[live] |= points_blocked(
+                r[keep], units, half_angles[live], lengths[live], m, rho
+            )
 
     r_lo = thresholds.lower[_tile_keys(raw, first, fine.size)] * levels.norm_min
     near = np.flatnonzero(r_lo <= rho)
@@ -680,31 +711,30 @@ def _raw_tiles_blocked(
     blocked = already.copy()
     tiles = np.flatnonzero(r_lo <= lengths.max() + rho)  # the tiles with pixels in reach
     if tiles.size <= _SPARSE_TILES:  # few: their pixels are read without culling
-        pixels = fine.pixels[tiles].ravel()
-        return blocked | exact(pixels, ranges(pixels)) if tiles.size else blocked
-    children = levels.children
-    r_coarse = np.where(children >= 0, r_lo[np.maximum(children, 0)], np.inf).min(axis=1)
-    picked = open_tiles(r_coarse, coarse, frame, half_angles, lengths, ~blocked, rho)
-    tiles = children[picked].ravel()
-    tiles = tiles[tiles >= 0]
+        if tiles.size:
+            test(fine.pixels[tiles].ravel())
+        return blocked
 
     def cull(tiles: NDArray[np.intp]) -> NDArray[np.intp]:
-        r_tiles = np.full(r_lo.shape, np.inf)
-        r_tiles[tiles] = r_lo[tiles]
-        return open_tiles(r_tiles, fine, frame, half_angles, lengths, ~blocked, rho)
+        return open_tiles(r_lo, fine, frame, half_angles, lengths, ~blocked, rho, among=tiles)
 
+    if tiles.size > _COARSE_FIRST:
+        children = levels.children
+        r_coarse = np.where(children >= 0, r_lo[np.maximum(children, 0)], np.inf).min(axis=1)
+        picked = open_tiles(r_coarse, coarse, frame, half_angles, lengths, ~blocked, rho)
+        tiles = children[picked].ravel()
+        tiles = np.sort(tiles[tiles >= 0])
+        tiles = tiles[r_lo[tiles] <= lengths.max() + rho]
     tiles = cull(tiles)
-    for offsets in _SPARSE_PASSES:
-        if tiles.size <= _SPARSE_TILES:
+    for above, offsets in _SPARSE_PASSES:
+        if tiles.size <= above:
             break
-        pixels = fine.pixels[tiles][:, offsets].ravel()
-        blocked |= exact(pixels, ranges(pixels))
+        test(fine.pixels[tiles][:, offsets].ravel())
         if np.all(blocked):
             return blocked
         tiles = cull(tiles)
     if tiles.size:
-        pixels = fine.pixels[tiles].ravel()
-        blocked |= exact(pixels, ranges(pixels))
+        test(fine.pixels[tiles].ravel())
     return blocked
 
 

@@ -175,6 +175,8 @@ def open_tiles(
     lengths: FloatArray,
     still_open: BoolArray,
     rho: float,
+    *,
+    among: NDArray[np.intp] | None = None,
 ) -> NDArray[np.intp]:
     """Tiles that may hold a point blocking a still-open boundary (conservative).
 
@@ -182,9 +184,14 @@ def open_tiles(
     centre; it blocks at most the boundaries within ``delta*(r) <= delta*(r_min_j)`` of its
     direction (``kappa`` grows with ``r``), hence within ``delta*(r_min_j) + beta_j`` of the
     centre: the tile's arc, by the same span computation with ``kappa = cos(that angle)``.
+
+    ``r_min`` (tiles,) float, ``inf`` for a tile without points; ``among`` (K,) int,
+    ascending: only these tiles are looked at (the others as if their ``r_min`` were
+    ``inf``). Returns the chosen tiles' indices, ascending.
     """
     m = still_open.shape[1]
-    cand = np.flatnonzero(np.isfinite(r_min))
+    finite = np.isfinite(r_min) if among is None else np.isfinite(r_min[among])
+    cand = np.flatnonzero(finite) if among is None else among[finite]
     kappa = cap_cos(r_min[cand, None], lengths, rho)
     with np.errstate(invalid="ignore"):
         angle = np.arccos(np.clip(kappa, -1.0, 1.0)) + tiles.radii[cand, None]
