@@ -33,10 +33,13 @@ none by the sign of the numerator). Pixels are first culled exactly (a blocking 
 asin(min(1, rho / r))``); then the arcs are computed over (points x cones) and marked with
 a circular difference array (``np.bincount`` of the arcs' start and end indices over
 ``2M`` slots, cumulative sum, fold the second half onto the first): ``O(P N)`` work, not
-``O(P N M)``.
+``O(P N M)``. Only the (point, cone) pairs with ``-1 < C <= 1`` have an arc to compute
+(:func:`arc_cover`): the others block the whole cone or none of it.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -44,7 +47,16 @@ from numpy.typing import ArrayLike, NDArray
 from .._shared.errors import InputError
 from ..vision.cones import ConeFrame, VisionCones
 
-__all__ = ["arc_spans", "blocked_by_points", "cap_cos", "mark_spans", "points_blocked", "polar"]
+__all__ = [
+    "ArcCover",
+    "arc_cover",
+    "arc_spans",
+    "blocked_by_points",
+    "cap_cos",
+    "mark_spans",
+    "points_blocked",
+    "polar",
+]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -55,7 +67,8 @@ _ON_AXIS = 1e-12
 
 def cap_cos(r: FloatArray, lengths: FloatArray, rho: float) -> FloatArray:
     """``kappa(r, l_c)`` of points at ranges ``r`` (P, 1) for cones of lengths ``l_c`` (N,)
-    : (P, N); ``inf`` where the point is out of the cone's reach (``r > l_c + rho``)."""
+    : (P, N) (elementwise: ``r`` (1, P) and ``lengths`` (N, 1) give it as (N, P)); ``inf``
+    where the point is out of the cone's reach (``r > l_c + rho``)."""
     r2, l2, rho2 = r * r, lengths * lengths, rho * rho
     with np.errstate(invalid="ignore"):
         side = np.sqrt(1.0 - rho2 / r2)
@@ -97,6 +110,73 @@ def arc_spans(
     return np.mod(first.astype(np.intp), m), count
 
 
+class ArcCover(NamedTuple):
+    """The boundaries that points block on each cone, as :func:`arc_cover` gives them.
+
+    Attributes
+    ----------
+    whole : (N, P) bool
+        Point ``p`` blocks every boundary of cone ``c`` (``C <= -1``).
+    cone, point : (K,) int
+        The pairs with a partial arc (``-1 < C <= 1``), in row-major (cone, point) order.
+    start, length : (K,) int
+        Their circular spans, as :func:`arc_spans` gives them (``start``, ``count``):
+        ``start`` in ``[0, M)``, ``length`` in ``[0, M]``.
+    """
+
+    whole: BoolArray
+    cone: NDArray[np.intp]
+    point: NDArray[np.intp]
+    start: NDArray[np.intp]
+    length: NDArray[np.intp]
+
+
+def arc_cover(
+    kappa: FloatArray,
+    cos_g: FloatArray,
+    sin_g: FloatArray,
+    psi: FloatArray,
+    half_angles: FloatArray,
+    m: int,
+) -> ArcCover:
+    """:func:`arc_spans` in compressed form, cones first: ``kappa`` (N, P), the polar
+    angles (P,), ``half_angles`` (N,).
+
+    The same spans as :func:`arc_spans` (the same operations on the same numbers), but
+    the arc ``acos(C)`` and its span are computed only for the pairs with ``-1 < C <= 1``;
+    the others are the whole cone (``C <= -1``) or nothing (``C > 1``). Most pairs are one
+    or the other (a point out of a cone's reach has ``kappa = inf``), and the layout puts
+    the many points, not the few cones, along the inner axis of every operation.
+    """
+    num = kappa - cos_g[None, :] * np.cos(half_angles)[:, None]
+    den = sin_g[None, :] * np.sin(half_angles)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = num / den
+    on_axis = den < _ON_AXIS
+    if np.any(on_axis):
+        c[on_axis] = np.where(num[on_axis] <= 0.0, -np.inf, np.inf)
+    cone, point = np.nonzero((c > -1.0) & (c <= 1.0))
+    half = np.arccos(c[cone, point])
+    at = psi[point]
+    step = 2.0 * np.pi / m
+    first = np.ceil((at - half) / step)
+    count = np.clip(np.floor((at + half) / step) - first + 1.0, 0.0, m).astype(np.intp)
+    return ArcCover(c <= -1.0, cone, point, np.mod(first.astype(np.intp), m), count)
+
+
+def _cover_marks(cover: ArcCover, n: int, m: int) -> BoolArray:
+    """Union of the spans of ``cover`` per cone : (N, M) bool (as :func:`mark_spans`)."""
+    size = 2 * m * n
+    row = (2 * m) * cover.cone
+    diff = np.bincount(row + cover.start, minlength=size) - np.bincount(
+        row + cover.start + cover.length, minlength=size
+    )
+    spans = np.cumsum(diff.reshape(n, 2 * m), axis=1)
+    marked = (spans[:, :m] + spans[:, m:]) > 0
+    marked[np.any(cover.whole, axis=1)] = True
+    return marked
+
+
 def mark_spans(start: NDArray[np.intp], count: NDArray[np.intp], m: int) -> BoolArray:
     """Union of circular spans (P, N) per cone : (N, M) bool, by a circular difference array:
     +1 at ``start``, -1 at ``start + count`` in ``2M`` slots, cumulative sum, fold."""
@@ -130,9 +210,9 @@ def points_blocked(
     keep = unit[:, 2] >= np.cos(reach)
     if not np.any(keep):
         return np.zeros((len(lengths), m), dtype=bool)
-    kappa = cap_cos(r[keep, None], lengths, rho)
-    start, count = arc_spans(kappa, *polar(unit[keep]), half_angles, m)
-    return mark_spans(start, count, m)
+    kappa = cap_cos(r[keep][None, :], lengths[:, None], rho)  # (N, P)
+    cos_g, sin_g, psi = (a.ravel() for a in polar(unit[keep]))
+    return _cover_marks(arc_cover(kappa, cos_g, sin_g, psi, half_angles, m), len(lengths), m)
 
 
 def blocked_by_points(

@@ -272,10 +272,12 @@ def _all_of_runs(a: BoolArray, k: int, axis: int) -> BoolArray:
     """Whether all ``k`` consecutive entries along ``axis`` of ``a`` are true: ``a``'s
     shape with ``a.shape[axis] - k + 1`` along ``axis`` (entry ``i``: ``a[i : i + k]``)."""
     n = a.shape[axis] - k + 1
-    head = (slice(None),) * axis
-    out = a[(*head, slice(0, n))].copy()
+    index: list[slice] = [slice(None)] * a.ndim
+    index[axis] = slice(0, n)
+    out = a[tuple(index)].copy()
     for shift in range(1, k):
-        out &= a[(*head, slice(shift, shift + n))]
+        index[axis] = slice(shift, shift + n)
+        out &= a[tuple(index)]
     return out
 
 

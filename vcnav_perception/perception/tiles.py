@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from ..camera.pinhole import PinholeCamera
 from ..vision.cones import ConeFrame
-from .arcs import arc_spans, cap_cos, polar
+from .arcs import arc_cover, cap_cos, polar
 
 __all__ = [
     "COARSE_TILES",
@@ -192,14 +192,16 @@ def open_tiles(
     m = still_open.shape[1]
     finite = np.isfinite(r_min) if among is None else np.isfinite(r_min[among])
     cand = np.flatnonzero(finite) if among is None else among[finite]
-    kappa = cap_cos(r_min[cand, None], lengths, rho)
+    kappa = cap_cos(r_min[cand][None, :], lengths[:, None], rho)  # (N, tiles)
     with np.errstate(invalid="ignore"):
-        angle = np.arccos(np.clip(kappa, -1.0, 1.0)) + tiles.radii[cand, None]
+        angle = np.arccos(np.clip(kappa, -1.0, 1.0)) + tiles.radii[cand][None, :]
     widened = np.where(kappa > 1.0, np.inf, np.cos(np.minimum(angle, np.pi)))
-    start, count = arc_spans(widened, *polar(tiles.centers[cand] @ frame.matrix), half_angles, m)
+    cos_g, sin_g, psi = (a.ravel() for a in polar(tiles.centers[cand] @ frame.matrix))
+    cover = arc_cover(widened, cos_g, sin_g, psi, half_angles, m)
     # open boundaries in [start, start + count): prefix sums over the doubled circle
     prefix = np.zeros((len(lengths), 2 * m + 1), dtype=np.intp)
     prefix[:, 1:] = np.cumsum(np.tile(still_open, 2), axis=1)
-    cone = np.arange(len(lengths))
-    hits = prefix[cone, start + count] - prefix[cone, start]
-    return cand[np.any(hits > 0, axis=1)]
+    opened = prefix[cover.cone, cover.start + cover.length] - prefix[cover.cone, cover.start]
+    chosen = np.any(cover.whole & (prefix[:, m] > 0)[:, None], axis=0)
+    chosen[cover.point[opened > 0]] = True
+    return cand[chosen]
