@@ -642,8 +642,16 @@ def _tile_keys(raw: NDArray[np.uint16], first: int, size: int) -> NDArray[np.uin
         padded = np.full((th * size, tw * size), UINT16_MAX, dtype=np.uint16)
         padded[:h, :w] = key
         key = padded
-    rows = key.reshape(th, size, tw * size).min(axis=1)
-    return np.asarray(rows.reshape(th, tw, size).min(axis=2).ravel())
+    # elementwise minima of whole rows, then of columns (faster than min(axis=...) here)
+    rows = key.reshape(th, size, tw * size)
+    low = np.minimum(rows[:, 0], rows[:, 1]) if size > 1 else rows[:, 0].copy()
+    for i in range(2, size):
+        np.minimum(low, rows[:, i], out=low)
+    cols = low.reshape(th, tw, size)
+    out = np.minimum(cols[:, :, 0], cols[:, :, 1]) if size > 1 else cols[:, :, 0].copy()
+    for i in range(2, size):
+        np.minimum(out, cols[:, :, i], out=out)
+    return np.asarray(out.ravel())
 
 
 def _raw_tiles_blocked(
