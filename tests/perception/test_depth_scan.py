@@ -1132,3 +1132,49 @@ def test_tile_minima_of_a_region_are_those_of_the_whole_image(region):
     ).ravel()
     np.testing.assert_array_equal(depth_module._tile_minima(ranges, tiles, region), whole)
     np.testing.assert_array_equal(depth_module._tile_minima(ranges, tiles, None), whole)
+
+
+@needs_shared
+def test_tiled_scan_of_real_integer_frames_is_the_per_pixel_test(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Real 640x480 Kinect frames (slambook2's keyframes, 16-bit millimetres with holes) at
+    random headings, clearances, limits and unknown policies: the DepthScanner's tiled
+    reading of the integers (culls, sparse passes, arcs of partial pairs only) gives the
+    scan of the plain per-pixel test (every pixel in reach of the frame's metres tested
+    directly) bit for bit."""
+    from vcnav_perception.camera.depth_io import DepthTable, RawDepth, depth_from_raw
+    from vcnav_perception.perception.depth import DepthScanner
+
+    assert SHARED is not None
+    frames = sorted((SHARED / "slambook2_ch5_rgbd" / "depth").glob("*.pgm"))
+    assert len(frames) == 5
+    camera = PinholeCamera(640, 480, 518.0, 519.0, 325.5, 253.5)
+    cones = VisionCones(height=1.5)  # scaled to the room, as in the sequence-speed block
+    table = DepthTable.of(lambda raw: depth_from_raw(raw, 1000.0, invalid=65535))
+    tiled = depth_module._raw_tiles_blocked
+    calls: list[int] = []
+    monkeypatch.setattr(depth_module, "_raw_tiles_blocked", lambda *a: calls.append(1) or tiled(*a))
+    rng = np.random.default_rng(23)
+    seen = {"free": 0, "by_neighbours": 0}
+    for path in frames:
+        image = RawDepth(cv2.imread(str(path), cv2.IMREAD_UNCHANGED), table)
+        scanner = DepthScanner(camera, cones)
+        for k in range(3):
+            heading = (0.0, 0.0, 1.0) if k == 0 else (*rng.uniform(-0.3, 0.3, 2), 1.0)
+            rho = RHO if k == 0 else float(rng.uniform(0.05, 0.6))
+            lo, hi = (0.0, np.inf) if k < 2 else (0.5, 3.0)
+            unknown = ("near", "blocked", "free")[k]
+            a = scanner.scan(image, heading, rho, unknown=unknown, min_range=lo, max_range=hi)
+            with monkeypatch.context() as direct:  # every pixel in reach, in one exact test
+                direct.setattr(depth_module, "_DIRECT_PIXELS", 10**9)
+                b = scan_depth(image.metres(), camera, cones, heading, rho, unknown=unknown,
+                               min_range=lo, max_range=hi)  # fmt: skip
+            np.testing.assert_array_equal(a.free, b.free)
+            np.testing.assert_array_equal(a.known, b.known)
+            np.testing.assert_array_equal(a.range, b.range)
+            own = b.known & (b.range > cones.lengths[:, None] + rho)
+            seen["free"] += int(np.count_nonzero(b.free & b.known))
+            seen["by_neighbours"] += int(np.count_nonzero(own & ~b.free))
+    assert len(calls) == 3 * len(frames)  # every scan took the tiled path
+    assert all(n > 0 for n in seen.values()), seen
