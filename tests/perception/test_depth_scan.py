@@ -524,6 +524,12 @@ def test_raw_thresholds_of_reach_follow_the_product_where_rounding_differs() -> 
         thresholds.last.ravel(), np.where(count > 0, measured[count - 1], 0)
     )
     assert thresholds.first == measured[0]
+    # found pixel by pixel as a scan asks for them (repeats, in any order): the same
+    again = depth_module._RawReach.of(table, norms.reshape(40, 100), reach, lo, hi)
+    assert again is not None
+    for part in np.array_split(rng.permutation(np.repeat(np.arange(4000), 2)), 7):
+        np.testing.assert_array_equal(again.last_at(part), thresholds.last.ravel()[part])
+    np.testing.assert_array_equal(again.last, thresholds.last)
     by_quotient = np.searchsorted(values, reach / norms, side="right")
     assert np.count_nonzero(by_quotient != count) > 10  # the cases the product decides
 

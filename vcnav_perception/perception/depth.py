@@ -390,7 +390,6 @@ class _BoundaryPixels:
         return z_b
 
 
-@dataclass(frozen=True, eq=False)
 class _RawReach:
     """Which 16-bit values put a pixel's measured point in reach (range ``<= reach`` m,
     z-depth within the limits), for one camera, depth table, reach and limits: the same
@@ -399,14 +398,15 @@ class _RawReach:
     The measured depths (finite, positive, within the limits) of a reader's table grow
     with ``raw`` (``raw / scale``), and a pixel's range ``z |r_c|`` with its depth, so the
     values in reach of a pixel are the measured ones in ``first .. last`` (the caller drops
-    the others, :attr:`measured`).
+    the others, :attr:`measured`). A pixel's ``last`` is found the first time it is asked
+    for (:meth:`last_at`) and kept: a scan reads the pixels of the tiles near the open
+    boundaries only, so a run finds the thresholds of the pixels it reads, not of every
+    pixel of the camera.
 
     Attributes
     ----------
     first : int
         The smallest raw value whose depth is measured.
-    last : (H, W) uint16
-        Per pixel, the largest raw value in reach (0: none).
     measured : (65536,) bool
         Raw values whose depth is measured.
     lower : (65536,) float
@@ -417,10 +417,22 @@ class _RawReach:
         bounds the depth of its measured ones from below.
     """
 
-    first: int
-    last: NDArray[np.uint16]
-    measured: BoolArray
-    lower: FloatArray
+    def __init__(
+        self,
+        first: int,
+        measured: BoolArray,
+        lower: FloatArray,
+        raws: NDArray[np.intp],
+        values: FloatArray,
+        norms: FloatArray,
+        reach: float,
+    ):
+        self.first, self.measured, self.lower = first, measured, lower
+        self._raws, self._values, self._reach = raws, values, reach
+        self._shape = norms.shape
+        self._norms = norms.ravel()
+        self._last = np.full(self._norms.size, -1, dtype=np.int32)  # -1: not found yet
+        self._whole: NDArray[np.uint16] | None = None
 
     @classmethod
     def of(
@@ -441,18 +453,6 @@ class _RawReach:
         values = z[raws].astype(np.float64)
         if raws.size == 0 or raws[0] == 0 or np.any(np.diff(values) < 0.0):
             return None
-        # count of values with value * norm <= reach per pixel, found by bisection on
-        # reach / norm, then moved (monotone) until the product itself agrees
-        count = np.searchsorted(values, (reach / norms).ravel(), side="right")
-        flat = norms.ravel()
-        while True:
-            more = (count < raws.size) & (values[np.minimum(count, raws.size - 1)] * flat <= reach)
-            count += more
-            fewer = (count > 0) & ~(values[np.maximum(count - 1, 0)] * flat <= reach)
-            count -= fewer
-            if not (np.any(more) or np.any(fewer)):
-                break
-        last = np.where(count > 0, raws[np.maximum(count - 1, 0)], 0)
         first = int(raws[0])
         keyed = np.arange(UINT16_MAX + 1 - first) + first  # the raw values >= first
         at = np.searchsorted(raws, keyed, side="left")
@@ -461,7 +461,43 @@ class _RawReach:
             at < raws.size, values[np.minimum(at, raws.size - 1)], np.inf
         )
         lower.setflags(write=False)
-        return cls(first, last.astype(np.uint16).reshape(norms.shape), measured, lower)
+        return cls(first, measured, lower, raws, values, np.asarray(norms, np.float64), reach)
+
+    def _find(self, pixels: NDArray[np.intp]) -> NDArray[np.intp]:
+        """The largest raw value in reach (0: none) of flat ``pixels`` (K,): the count of
+        values with ``value * norm <= reach``, found by bisection on ``reach / norm``, then
+        moved (monotone) until the product itself agrees."""
+        raws, values, reach = self._raws, self._values, self._reach
+        flat = self._norms[pixels]
+        count = np.searchsorted(values, reach / flat, side="right")
+        while True:
+            more = (count < raws.size) & (values[np.minimum(count, raws.size - 1)] * flat <= reach)
+            count += more
+            fewer = (count > 0) & ~(values[np.maximum(count - 1, 0)] * flat <= reach)
+            count -= fewer
+            if not (np.any(more) or np.any(fewer)):
+                break
+        return np.where(count > 0, raws[np.maximum(count - 1, 0)], 0)
+
+    def last_at(self, pixels: NDArray[np.intp]) -> NDArray[np.int32]:
+        """Per flat pixel of ``pixels`` (any shape), the largest raw value in reach (0:
+        none), found for the pixels not asked for before."""
+        got = self._last.take(pixels)
+        missing = got < 0
+        if np.any(missing):
+            new = np.unique(pixels[missing])
+            self._last[new] = self._find(new)
+            got = self._last.take(pixels)
+        return got
+
+    @property
+    def last(self) -> NDArray[np.uint16]:
+        """(H, W) uint16: per pixel, the largest raw value in reach (0: none)."""
+        if self._whole is None:
+            self.last_at(np.arange(self._norms.size))
+            self._whole = self._last.astype(np.uint16).reshape(self._shape)
+            self._whole.setflags(write=False)
+        return self._whole
 
 
 def _raw_thresholds(
@@ -683,7 +719,7 @@ def _raw_tiles_blocked(
     m = cones.boundaries
     fine, coarse = levels.fine, levels.coarse
     raw, metres, norms = z.values, z.table.metres, levels.norms
-    first, last, measured = thresholds.first, thresholds.last, thresholds.measured
+    first, measured = thresholds.first, thresholds.measured
     matrix = frame.matrix
 
     def ranges(pixels: NDArray[np.intp]) -> FloatArray:
@@ -692,7 +728,7 @@ def _raw_tiles_blocked(
         inside = pixels >= 0
         at = np.where(inside, pixels, 0)
         values = raw.take(at)
-        ok = inside & (values >= first) & (values <= last.take(at)) & measured[values]
+        ok = inside & (values >= first) & (values <= thresholds.last_at(at)) & measured[values]
         return np.where(ok, metres.take(values) * norms.take(at), np.inf)
 
     def test(pixels: NDArray[np.intp]) -> None:
