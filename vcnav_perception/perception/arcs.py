@@ -153,7 +153,7 @@ def arc_cover(
     with np.errstate(divide="ignore", invalid="ignore"):
         c = num / den
     on_axis = den < _ON_AXIS
-    if np.any(on_axis):
+    if on_axis.any():
         c[on_axis] = np.where(num[on_axis] <= 0.0, -np.inf, np.inf)
     cone, point = np.nonzero((c > -1.0) & (c <= 1.0))
     half = np.arccos(c[cone, point])
@@ -173,7 +173,7 @@ def _cover_marks(cover: ArcCover, n: int, m: int) -> BoolArray:
     )
     spans = np.cumsum(diff.reshape(n, 2 * m), axis=1)
     marked = (spans[:, :m] + spans[:, m:]) > 0
-    marked[np.any(cover.whole, axis=1)] = True
+    marked[cover.whole.any(axis=1)] = True
     return marked
 
 
@@ -208,7 +208,7 @@ def points_blocked(
     # exact cull: a blocking point has gamma <= theta_max + asin(rho / r)
     reach = np.minimum(np.pi, half_angles.max() + np.arcsin(np.minimum(1.0, rho / r)))
     keep = unit[:, 2] >= np.cos(reach)
-    if not np.any(keep):
+    if not keep.any():
         return np.zeros((len(lengths), m), dtype=bool)
     kappa = cap_cos(r[keep][None, :], lengths[:, None], rho)  # (N, P)
     cos_g, sin_g, psi = (a.ravel() for a in polar(unit[keep]))

@@ -373,12 +373,12 @@ class _BoundaryPixels:
         read = z.at(self.index) if isinstance(z, RawDepth) else z[self.rows, self.cols]
         values = _clean(read, min_range, max_range)
         lost = np.isnan(values[0])
-        if np.any(lost):  # isolated dropouts are read from their neighbours, holes stay NaN
+        if lost.any():  # isolated dropouts are read from their neighbours, holes stay NaN
             values[0, lost] = _dropout_reading(z, self.index[0, lost], min_range, max_range)
         out = values[0]
         if len(values) == 5:
             inv = 1.0 / values[1:]  # nan stays nan, inf -> 0
-            ok = self.inside & np.all(np.isfinite(inv) & (inv > 0.0), axis=0)
+            ok = self.inside & (np.isfinite(inv) & (inv > 0.0)).all(axis=0)
             fu, fv = self.fu, self.fv
             top = inv[0] * (1.0 - fu) + inv[1] * fu
             bottom = inv[2] * (1.0 - fu) + inv[3] * fu
@@ -475,7 +475,7 @@ class _RawReach:
             count += more
             fewer = (count > 0) & ~(values[np.maximum(count - 1, 0)] * flat <= reach)
             count -= fewer
-            if not (np.any(more) or np.any(fewer)):
+            if not (more.any() or fewer.any()):
                 break
         return np.where(count > 0, raws[np.maximum(count - 1, 0)], 0)
 
@@ -484,7 +484,7 @@ class _RawReach:
         none), found for the pixels not asked for before."""
         got = self._last.take(pixels)
         missing = got < 0
-        if np.any(missing):
+        if missing.any():
             new = np.unique(pixels[missing])
             self._last[new] = self._find(new)
             got = self._last.take(pixels)
@@ -736,11 +736,11 @@ def _raw_tiles_blocked(
         cones with an open boundary (the others' rows are all true already)."""
         r = ranges(pixels)
         keep = np.isfinite(r)
-        if not np.any(keep):
+        if not keep.any():
             return
-        live = ~np.all(blocked, axis=1)
+        live = ~blocked.all(axis=1)
         units = levels.directions[pixels[keep]] @ matrix
-        if np.all(live):
+        if live.all():
             blocked[...] |= points_blocked(r[keep], units, half_angles, lengths, m, rho)
         else:
             blocked[live] |= points_blocked(
@@ -776,7 +776,7 @@ def _raw_tiles_blocked(
         if tiles.size <= above:
             break
         test(fine.pixels[tiles][:, offsets].ravel())
-        if np.all(blocked):
+        if blocked.all():
             return blocked
         tiles = cull(tiles)
     if tiles.size:
@@ -851,12 +851,12 @@ def _scan(
         blocked = known & (test_range <= lengths)
     else:
         blocked = known & (test_range <= lengths + rho)
-        open_cones = ~np.all(blocked, axis=1)  # only these can still change
+        open_cones = ~blocked.all(axis=1)  # only these can still change
         reach_min = min_range
-        if near and np.any(open_cones) and not isinstance(z, RawDepth):
+        if near and open_cones.any() and not isinstance(z, RawDepth):
             z = _holes_as_near(z, rho, min_range, region)
             reach_min = min(min_range, rho)  # the holes, at rho, are measured points now
-        if np.any(open_cones):
+        if open_cones.any():
             blocked[open_cones] |= _pixels_blocked(
                 z, camera, cones, open_cones, blocked[open_cones], frame, rho, reach_min,
                 max_range, reach, region, levels,

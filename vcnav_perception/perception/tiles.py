@@ -192,6 +192,9 @@ def open_tiles(
     m = still_open.shape[1]
     finite = np.isfinite(r_min) if among is None else np.isfinite(r_min[among])
     cand = np.flatnonzero(finite) if among is None else among[finite]
+    live = still_open.any(axis=1)  # a cone without an open boundary chooses no tile
+    if not live.all():
+        half_angles, lengths, still_open = half_angles[live], lengths[live], still_open[live]
     kappa = cap_cos(r_min[cand][None, :], lengths[:, None], rho)  # (N, tiles)
     with np.errstate(invalid="ignore"):
         angle = np.arccos(np.clip(kappa, -1.0, 1.0)) + tiles.radii[cand][None, :]
@@ -202,6 +205,6 @@ def open_tiles(
     prefix = np.zeros((len(lengths), 2 * m + 1), dtype=np.intp)
     prefix[:, 1:] = np.cumsum(np.tile(still_open, 2), axis=1)
     opened = prefix[cover.cone, cover.start + cover.length] - prefix[cover.cone, cover.start]
-    chosen = np.any(cover.whole & (prefix[:, m] > 0)[:, None], axis=0)
+    chosen = (cover.whole & (prefix[:, m] > 0)[:, None]).any(axis=0)
     chosen[cover.point[opened > 0]] = True
     return cand[chosen]
