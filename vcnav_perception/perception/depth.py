@@ -851,7 +851,7 @@ def _scan(
         blocked = known & (test_range <= lengths)
     else:
         blocked = known & (test_range <= lengths + rho)
-        open_cones = ~blocked.all(axis=1)  # only these can still change
+        open_cones = ~np.all(blocked, axis=1)  # only these can still change
         reach_min = min_range
         if near and open_cones.any() and not isinstance(z, RawDepth):
             z = _holes_as_near(z, rho, min_range, region)

@@ -205,6 +205,6 @@ def open_tiles(
     prefix = np.zeros((len(lengths), 2 * m + 1), dtype=np.intp)
     prefix[:, 1:] = np.cumsum(np.tile(still_open, 2), axis=1)
     opened = prefix[cover.cone, cover.start + cover.length] - prefix[cover.cone, cover.start]
-    chosen = (cover.whole & (prefix[:, m] > 0)[:, None]).any(axis=0)
+    chosen = np.any(cover.whole & (prefix[:, m] > 0)[:, None], axis=0)
     chosen[cover.point[opened > 0]] = True
     return cand[chosen]
