@@ -134,7 +134,7 @@ Frames
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -282,15 +282,20 @@ def _all_of_runs(a: BoolArray, k: int, axis: int) -> BoolArray:
 
 
 def _dropout_reading(
-    z: NDArray[Any] | RawDepth, centres: NDArray[np.intp], min_range: float, max_range: float
+    z: NDArray[Any] | RawDepth,
+    centres: NDArray[np.intp],
+    min_range: float,
+    max_range: float,
+    square: NDArray[np.intp] | None = None,
 ) -> FloatArray:
     """The sample read at each invalid pixel of ``centres`` (K,) (flat indices of ``z``)
     from its neighbours : (K,) float64 z-depth, m: the smallest valid z-depth of the 3 x 3
     neighbourhood (``+inf``: all of them no hit) when the pixel is an isolated dropout,
     ``NaN`` when it lies in a hole (it survives the :data:`NEAR_HOLE_PX` opening,
     :func:`_hole_mask`) or has no valid neighbour (module docstring, "Isolated dropouts
-    at a sample")."""
-    square = _dropout_square(centres, z.shape)
+    at a sample"); ``square``: their :func:`_dropout_square`, when the caller has it)."""
+    if square is None:
+        square = _dropout_square(centres, z.shape)
     on = square >= 0
     at = np.where(on, square, 0)
     read = z.at(at) if isinstance(z, RawDepth) else np.take(z, at)
@@ -342,6 +347,9 @@ class _BoundaryPixels:
     fu: FloatArray
     fv: FloatArray
     inside: BoolArray
+    _squares: dict[tuple[int, int], NDArray[np.intp]] = field(
+        default_factory=dict, init=False, repr=False
+    )
 
     @classmethod
     def of(
@@ -366,6 +374,15 @@ class _BoundaryPixels:
             cols = np.concatenate([cols, np.stack([iu0, iu1, iu0, iu1])])
         return cls(dz, in_view, rows, cols, rows * w + cols, fu, fv, inside)
 
+    def squares(self, shape: tuple[int, int]) -> NDArray[np.intp]:
+        """(K, S, S) int: the :func:`_dropout_square` of every nearest pixel, in an
+        (H, W) = ``shape`` image (found once: a sequence reads many frames at one
+        heading)."""
+        kept = self._squares.get(shape)
+        if kept is None:
+            kept = self._squares[shape] = _dropout_square(self.index[0], shape)
+        return kept
+
     def sample(self, z: NDArray[Any] | RawDepth, min_range: float, max_range: float) -> FloatArray:
         """Each boundary's own sample of the image ``z`` (see the module docstring) : (N *
         M,) float64 z-depth, m; ``NaN`` unknown (and off the view), ``+inf`` no hit."""
@@ -374,7 +391,8 @@ class _BoundaryPixels:
         values = _clean(read, min_range, max_range)
         lost = np.isnan(values[0])
         if lost.any():  # isolated dropouts are read from their neighbours, holes stay NaN
-            values[0, lost] = _dropout_reading(z, self.index[0, lost], min_range, max_range)
+            square = self.squares(z.shape)[lost]
+            values[0, lost] = _dropout_reading(z, self.index[0, lost], min_range, max_range, square)
         out = values[0]
         if len(values) == 5:
             inv = 1.0 / values[1:]  # nan stays nan, inf -> 0
