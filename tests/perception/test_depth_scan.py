@@ -277,9 +277,9 @@ def test_clean_rendered_frames_scan_as_without_the_dropout_reading(monkeypatch) 
     calls: list[int] = []
     reading = depth_module._dropout_reading
 
-    def counted(z, centres, lo, hi):
+    def counted(z, centres, lo, hi, *square):
         calls.append(len(centres))
-        return reading(z, centres, lo, hi)
+        return reading(z, centres, lo, hi, *square)
 
     monkeypatch.setattr(depth_module, "_dropout_reading", counted)
     scans = [
@@ -290,7 +290,9 @@ def test_clean_rendered_frames_scan_as_without_the_dropout_reading(monkeypatch) 
     ]
     assert sum(calls) > 0  # the near ball is lost under min_range 0.6
     monkeypatch.setattr(
-        depth_module, "_dropout_reading", lambda z, centres, lo, hi: np.full(len(centres), np.nan)
+        depth_module,
+        "_dropout_reading",
+        lambda z, centres, lo, hi, *square: np.full(len(centres), np.nan),
     )
     before = [
         scan_depth(depth, VGA, CONES, clearance=rho, sampling=sampling, min_range=lo)
