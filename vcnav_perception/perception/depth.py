@@ -102,7 +102,10 @@ Cost
     nearest pixel, still reaches a boundary left open. A :class:`DepthScanner` given 16-bit
     frames (a recording) bounds each tile's ranges from its smallest raw value instead
     and reads only the pixels of the tiles that may block (:func:`_raw_tiles_blocked`):
-    one pass over the integers per frame, the same scan.
+    one pass over the integers per frame, the same scan. Each exact test computes an arc
+    only for the (pixel, cone) pairs that block part of a cone
+    (:func:`~vcnav_perception.perception.arcs.arc_cover`); the 16-bit path tests and culls
+    only on the cones that still have an open boundary.
 
 Scan-only rendering (``render='scan'``, scenario key ``camera.render``)
     The scan reads two things off an image: each boundary's own sample (its nearest pixel,
