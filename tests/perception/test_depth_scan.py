@@ -1150,7 +1150,7 @@ def test_tiled_scan_of_real_integer_frames_is_the_per_pixel_test(
     random headings, clearances, limits and unknown policies: the DepthScanner's tiled
     reading of the integers (culls, sparse passes, arcs of partial pairs only) gives the
     scan of the plain per-pixel test (every pixel in reach of the frame's metres tested
-    directly) bit for bit."""
+    directly) bit for bit, also with every stage of the tiled reading forced on."""
     from vcnav_perception.camera.depth_io import DepthTable, RawDepth, depth_from_raw
     from vcnav_perception.perception.depth import DepthScanner
 
@@ -1173,7 +1173,12 @@ def test_tiled_scan_of_real_integer_frames_is_the_per_pixel_test(
             rho = RHO if k == 0 else float(rng.uniform(0.05, 0.6))
             lo, hi = (0.0, np.inf) if k < 2 else (0.5, 3.0)
             unknown = ("near", "blocked", "free")[k]
-            a = scanner.scan(image, heading, rho, unknown=unknown, min_range=lo, max_range=hi)
+            with monkeypatch.context() as stages:
+                if k == 1:  # every stage: the coarse cull first, both sparse passes
+                    stages.setattr(depth_module, "_COARSE_FIRST", 0)
+                    passes = tuple((0, offsets) for _, offsets in depth_module._SPARSE_PASSES)
+                    stages.setattr(depth_module, "_SPARSE_PASSES", passes)
+                a = scanner.scan(image, heading, rho, unknown=unknown, min_range=lo, max_range=hi)
             with monkeypatch.context() as direct:  # every pixel in reach, in one exact test
                 direct.setattr(depth_module, "_DIRECT_PIXELS", 10**9)
                 b = scan_depth(image.metres(), camera, cones, heading, rho, unknown=unknown,

@@ -738,7 +738,7 @@ def _raw_tiles_blocked(
     """
     half_angles, lengths = cones.half_angles[which], cones.lengths[which]
     m = cones.boundaries
-    fine, coarse = levels.fine, levels.coarse
+    fine = levels.fine
     raw, metres, norms = z.values, z.table.metres, levels.norms
     first, measured = thresholds.first, thresholds.measured
     matrix = frame.matrix
@@ -788,7 +788,7 @@ def _raw_tiles_blocked(
     if tiles.size > _COARSE_FIRST:
         children = levels.children
         r_coarse = np.where(children >= 0, r_lo[np.maximum(children, 0)], np.inf).min(axis=1)
-        picked = open_tiles(r_coarse, coarse, frame, half_angles, lengths, ~blocked, rho)
+        picked = open_tiles(r_coarse, levels.coarse, frame, half_angles, lengths, ~blocked, rho)
         tiles = children[picked].ravel()
         tiles = np.sort(tiles[tiles >= 0])
         tiles = tiles[r_lo[tiles] <= lengths.max() + rho]
@@ -981,9 +981,11 @@ class DepthScanner:
                     field="ignore",
                 )
         near = _check_near_range(near_range)
+        # the tiles (built once per camera) serve the rho-neighbourhood of 16-bit frames only
+        tiled = rho > 0.0 and isinstance(z, RawDepth)
         return _scan(
             z, camera, self.cones, frame, rho, unknown, self.sampling, lo, hi, mask, pixels,
-            self._reach, near_range=near, levels=tile_levels(camera),
+            self._reach, near_range=near, levels=tile_levels(camera) if tiled else None,
         )  # fmt: skip
 
 

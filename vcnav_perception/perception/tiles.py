@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -79,8 +80,9 @@ def pixel_tiles(camera: PinholeCamera) -> PixelTiles:
 class TileLevels:
     """Two levels of tiles of one camera, for culling a whole image without looking at
     most of its pixels: the :func:`pixel_tiles` (``fine``) and coarse tiles of
-    ``COARSE_TILES x COARSE_TILES`` fine ones (``coarse``, aligned with them), with what
-    a lower bound on a tile's ranges needs.
+    ``COARSE_TILES x COARSE_TILES`` fine ones (``coarse``, aligned with them; built when
+    first asked for: a scan needs them only with many tiles in reach), with what a lower
+    bound on a tile's ranges needs.
 
     Attributes
     ----------
@@ -96,14 +98,34 @@ class TileLevels:
     directions : (H * W, 3) float
         The camera's :attr:`~vcnav_perception.camera.pinhole.PinholeCamera.pixel_directions`, one
         row per flat pixel index.
+    camera : PinholeCamera
+        The camera they are of.
     """
 
     fine: PixelTiles
-    coarse: PixelTiles
-    children: NDArray[np.intp]
     norm_min: FloatArray
     norms: FloatArray
     directions: FloatArray
+    camera: PinholeCamera
+
+    @cached_property
+    def coarse(self) -> PixelTiles:
+        """The tiles of ``COARSE_TILES * TILE_SIZE`` pixels."""
+        return _build(self.camera, TILE_SIZE * COARSE_TILES)
+
+    @cached_property
+    def children(self) -> NDArray[np.intp]:
+        """(coarse tiles, COARSE_TILES ** 2) int: the fine tiles of each coarse tile."""
+        fine, coarse = self.fine, self.coarse
+        th, tw = len(fine.row_starts), len(fine.col_starts)
+        ch, cw = len(coarse.row_starts), len(coarse.col_starts)
+        k = COARSE_TILES
+        dv, du = np.divmod(np.arange(k * k), k)
+        rows = np.arange(ch)[:, None, None] * k + dv[None, None, :]
+        cols = np.arange(cw)[None, :, None] * k + du[None, None, :]
+        children = np.where((rows < th) & (cols < tw), rows * tw + cols, -1).reshape(ch * cw, -1)
+        children.setflags(write=False)
+        return children
 
 
 #: Levels by the camera's size and intrinsics (a sequence run makes its camera objects
@@ -118,24 +140,15 @@ def tile_levels(camera: PinholeCamera) -> TileLevels:
     levels = _LEVELS.get(key)
     if levels is None:
         fine = pixel_tiles(camera)
-        coarse = _build(camera, TILE_SIZE * COARSE_TILES)
-        th, tw = len(fine.row_starts), len(fine.col_starts)
-        ch, cw = len(coarse.row_starts), len(coarse.col_starts)
-        k = COARSE_TILES
-        dv, du = np.divmod(np.arange(k * k), k)
-        rows = np.arange(ch)[:, None, None] * k + dv[None, None, :]
-        cols = np.arange(cw)[None, :, None] * k + du[None, None, :]
-        children = np.where((rows < th) & (cols < tw), rows * tw + cols, -1).reshape(ch * cw, -1)
         norms = camera.pixel_ray_norms
         norm_min = np.minimum.reduceat(
             np.minimum.reduceat(norms, fine.row_starts, axis=0), fine.col_starts, axis=1
         ).ravel()
-        for array in (children, norm_min):
-            array.setflags(write=False)
+        norm_min.setflags(write=False)
         if len(_LEVELS) >= _LEVELS_KEPT:
             _LEVELS.clear()
         levels = _LEVELS[key] = TileLevels(
-            fine, coarse, children, norm_min, norms, camera.pixel_directions.reshape(-1, 3)
+            fine, norm_min, norms, camera.pixel_directions.reshape(-1, 3), camera
         )
     return levels
 
