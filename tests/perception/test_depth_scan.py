@@ -277,9 +277,9 @@ def test_clean_rendered_frames_scan_as_without_the_dropout_reading(monkeypatch) 
     calls: list[int] = []
     reading = depth_module._dropout_reading
 
-    def counted(z, centres, lo, hi):
+    def counted(z, centres, lo, hi, *square):
         calls.append(len(centres))
-        return reading(z, centres, lo, hi)
+        return reading(z, centres, lo, hi, *square)
 
     monkeypatch.setattr(depth_module, "_dropout_reading", counted)
     scans = [
@@ -290,7 +290,9 @@ def test_clean_rendered_frames_scan_as_without_the_dropout_reading(monkeypatch) 
     ]
     assert sum(calls) > 0  # the near ball is lost under min_range 0.6
     monkeypatch.setattr(
-        depth_module, "_dropout_reading", lambda z, centres, lo, hi: np.full(len(centres), np.nan)
+        depth_module,
+        "_dropout_reading",
+        lambda z, centres, lo, hi, *square: np.full(len(centres), np.nan),
     )
     before = [
         scan_depth(depth, VGA, CONES, clearance=rho, sampling=sampling, min_range=lo)
@@ -524,6 +526,12 @@ def test_raw_thresholds_of_reach_follow_the_product_where_rounding_differs() -> 
         thresholds.last.ravel(), np.where(count > 0, measured[count - 1], 0)
     )
     assert thresholds.first == measured[0]
+    # found pixel by pixel as a scan asks for them (repeats, in any order): the same
+    again = depth_module._RawReach.of(table, norms.reshape(40, 100), reach, lo, hi)
+    assert again is not None
+    for part in np.array_split(rng.permutation(np.repeat(np.arange(4000), 2)), 7):
+        np.testing.assert_array_equal(again.last_at(part), thresholds.last.ravel()[part])
+    np.testing.assert_array_equal(again.last, thresholds.last)
     by_quotient = np.searchsorted(values, reach / norms, side="right")
     assert np.count_nonzero(by_quotient != count) > 10  # the cases the product decides
 
@@ -1163,3 +1171,54 @@ def test_clear_length_is_the_swept_clearance_over_every_measured_point(seed):
     by_points = np.isfinite(got[:-1]).reshape(n, m)
     np.testing.assert_array_equal(scan.blocked, own | by_points)
     assert scan_depth(depth, cam, cones, clearance=rho).clear_length is None  # only if asked
+
+
+@needs_shared
+def test_tiled_scan_of_real_integer_frames_is_the_per_pixel_test(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Real 640x480 Kinect frames (slambook2's keyframes, 16-bit millimetres with holes) at
+    random headings, clearances, limits and unknown policies: the DepthScanner's tiled
+    reading of the integers (culls, sparse passes, arcs of partial pairs only) gives the
+    scan of the plain per-pixel test (every pixel in reach of the frame's metres tested
+    directly) bit for bit, also with every stage of the tiled reading forced on."""
+    from vcnav_perception.camera.depth_io import DepthTable, RawDepth, depth_from_raw
+    from vcnav_perception.perception.depth import DepthScanner
+
+    assert SHARED is not None
+    frames = sorted((SHARED / "slambook2_ch5_rgbd" / "depth").glob("*.pgm"))
+    assert len(frames) == 5
+    camera = PinholeCamera(640, 480, 518.0, 519.0, 325.5, 253.5)
+    cones = VisionCones(height=1.5)  # scaled to the room, as in the sequence-speed block
+    table = DepthTable.of(lambda raw: depth_from_raw(raw, 1000.0, invalid=65535))
+    tiled = depth_module._raw_tiles_blocked
+    calls: list[int] = []
+    monkeypatch.setattr(depth_module, "_raw_tiles_blocked", lambda *a: calls.append(1) or tiled(*a))
+    rng = np.random.default_rng(23)
+    seen = {"free": 0, "by_neighbours": 0}
+    for path in frames:
+        image = RawDepth(cv2.imread(str(path), cv2.IMREAD_UNCHANGED), table)
+        scanner = DepthScanner(camera, cones)
+        for k in range(3):
+            heading = (0.0, 0.0, 1.0) if k == 0 else (*rng.uniform(-0.3, 0.3, 2), 1.0)
+            rho = RHO if k == 0 else float(rng.uniform(0.05, 0.6))
+            lo, hi = (0.0, np.inf) if k < 2 else (0.5, 3.0)
+            unknown = ("near", "blocked", "free")[k]
+            with monkeypatch.context() as stages:
+                if k == 1:  # every stage: the coarse cull first, both sparse passes
+                    stages.setattr(depth_module, "_COARSE_FIRST", 0)
+                    passes = tuple((0, offsets) for _, offsets in depth_module._SPARSE_PASSES)
+                    stages.setattr(depth_module, "_SPARSE_PASSES", passes)
+                a = scanner.scan(image, heading, rho, unknown=unknown, min_range=lo, max_range=hi)
+            with monkeypatch.context() as direct:  # every pixel in reach, in one exact test
+                direct.setattr(depth_module, "_DIRECT_PIXELS", 10**9)
+                b = scan_depth(image.metres(), camera, cones, heading, rho, unknown=unknown,
+                               min_range=lo, max_range=hi)  # fmt: skip
+            np.testing.assert_array_equal(a.free, b.free)
+            np.testing.assert_array_equal(a.known, b.known)
+            np.testing.assert_array_equal(a.range, b.range)
+            own = b.known & (b.range > cones.lengths[:, None] + rho)
+            seen["free"] += int(np.count_nonzero(b.free & b.known))
+            seen["by_neighbours"] += int(np.count_nonzero(own & ~b.free))
+    assert len(calls) == 3 * len(frames)  # every scan took the tiled path
+    assert all(n > 0 for n in seen.values()), seen

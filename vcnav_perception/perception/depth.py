@@ -113,7 +113,10 @@ Cost
     nearest pixel, still reaches a boundary left open. A :class:`DepthScanner` given 16-bit
     frames (a recording) bounds each tile's ranges from its smallest raw value instead
     and reads only the pixels of the tiles that may block (:func:`_raw_tiles_blocked`):
-    one pass over the integers per frame, the same scan.
+    one pass over the integers per frame, the same scan. Each exact test computes an arc
+    only for the (pixel, cone) pairs that block part of a cone
+    (:func:`~vcnav_perception.perception.arcs.arc_cover`); the 16-bit path tests and culls
+    only on the cones that still have an open boundary.
 
 Scan-only rendering (``render='scan'``, scenario key ``camera.render``)
     The scan reads two things off an image: each boundary's own sample (its nearest pixel,
@@ -145,7 +148,7 @@ Frames
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -279,16 +282,34 @@ def _hole_mask(invalid: BoolArray) -> BoolArray:
     return cv2.morphologyEx(invalid.astype(np.uint8), cv2.MORPH_OPEN, kernel).astype(bool)
 
 
+def _all_of_runs(a: BoolArray, k: int, axis: int) -> BoolArray:
+    """Whether all ``k`` consecutive entries along ``axis`` of ``a`` are true: ``a``'s
+    shape with ``a.shape[axis] - k + 1`` along ``axis`` (entry ``i``: ``a[i : i + k]``)."""
+    n = a.shape[axis] - k + 1
+    index: list[slice] = [slice(None)] * a.ndim
+    index[axis] = slice(0, n)
+    out = a[tuple(index)].copy()
+    for shift in range(1, k):
+        index[axis] = slice(shift, shift + n)
+        out &= a[tuple(index)]
+    return out
+
+
 def _dropout_reading(
-    z: NDArray[Any] | RawDepth, centres: NDArray[np.intp], min_range: float, max_range: float
+    z: NDArray[Any] | RawDepth,
+    centres: NDArray[np.intp],
+    min_range: float,
+    max_range: float,
+    square: NDArray[np.intp] | None = None,
 ) -> FloatArray:
     """The sample read at each invalid pixel of ``centres`` (K,) (flat indices of ``z``)
     from its neighbours : (K,) float64 z-depth, m: the smallest valid z-depth of the 3 x 3
     neighbourhood (``+inf``: all of them no hit) when the pixel is an isolated dropout,
     ``NaN`` when it lies in a hole (it survives the :data:`NEAR_HOLE_PX` opening,
     :func:`_hole_mask`) or has no valid neighbour (module docstring, "Isolated dropouts
-    at a sample")."""
-    square = _dropout_square(centres, z.shape)
+    at a sample"); ``square``: their :func:`_dropout_square`, when the caller has it)."""
+    if square is None:
+        square = _dropout_square(centres, z.shape)
     on = square >= 0
     at = np.where(on, square, 0)
     read = z.at(at) if isinstance(z, RawDepth) else np.take(z, at)
@@ -296,8 +317,9 @@ def _dropout_reading(
     # off the image counts as invalid for the erosion (OpenCV's border), as in _hole_mask
     invalid = np.isnan(values)
     k = NEAR_HOLE_PX
-    windows = np.lib.stride_tricks.sliding_window_view(invalid, (k, k), axis=(1, 2))
-    eroded = windows.all(axis=(3, 4))  # (K, k, k): the all-invalid k-squares around each pixel
+    # (K, k, k): the all-invalid k-squares around each pixel (the erosion is separable: all
+    # of k consecutive columns, then of k consecutive rows of that)
+    eroded = _all_of_runs(_all_of_runs(invalid, k, axis=2), k, axis=1)
     half = k // 2
     centred_on = on[:, half : half + k, half : half + k]  # ... whose centre is on the image
     hole = np.any(eroded & centred_on, axis=(1, 2))
@@ -339,6 +361,9 @@ class _BoundaryPixels:
     fu: FloatArray
     fv: FloatArray
     inside: BoolArray
+    _squares: dict[tuple[int, int], NDArray[np.intp]] = field(
+        default_factory=dict, init=False, repr=False
+    )
 
     @classmethod
     def of(
@@ -363,6 +388,15 @@ class _BoundaryPixels:
             cols = np.concatenate([cols, np.stack([iu0, iu1, iu0, iu1])])
         return cls(dz, in_view, rows, cols, rows * w + cols, fu, fv, inside)
 
+    def squares(self, shape: tuple[int, int]) -> NDArray[np.intp]:
+        """(K, S, S) int: the :func:`_dropout_square` of every nearest pixel, in an
+        (H, W) = ``shape`` image (found once: a sequence reads many frames at one
+        heading)."""
+        kept = self._squares.get(shape)
+        if kept is None:
+            kept = self._squares[shape] = _dropout_square(self.index[0], shape)
+        return kept
+
     def sample(self, z: NDArray[Any] | RawDepth, min_range: float, max_range: float) -> FloatArray:
         """Each boundary's own sample of the image ``z`` (see the module docstring) : (N *
         M,) float64 z-depth, m; ``NaN`` unknown (and off the view), ``+inf`` no hit."""
@@ -370,12 +404,13 @@ class _BoundaryPixels:
         read = z.at(self.index) if isinstance(z, RawDepth) else z[self.rows, self.cols]
         values = _clean(read, min_range, max_range)
         lost = np.isnan(values[0])
-        if np.any(lost):  # isolated dropouts are read from their neighbours, holes stay NaN
-            values[0, lost] = _dropout_reading(z, self.index[0, lost], min_range, max_range)
+        if lost.any():  # isolated dropouts are read from their neighbours, holes stay NaN
+            square = self.squares(z.shape)[lost]
+            values[0, lost] = _dropout_reading(z, self.index[0, lost], min_range, max_range, square)
         out = values[0]
         if len(values) == 5:
             inv = 1.0 / values[1:]  # nan stays nan, inf -> 0
-            ok = self.inside & np.all(np.isfinite(inv) & (inv > 0.0), axis=0)
+            ok = self.inside & (np.isfinite(inv) & (inv > 0.0)).all(axis=0)
             fu, fv = self.fu, self.fv
             top = inv[0] * (1.0 - fu) + inv[1] * fu
             bottom = inv[2] * (1.0 - fu) + inv[3] * fu
@@ -387,7 +422,6 @@ class _BoundaryPixels:
         return z_b
 
 
-@dataclass(frozen=True, eq=False)
 class _RawReach:
     """Which 16-bit values put a pixel's measured point in reach (range ``<= reach`` m,
     z-depth within the limits), for one camera, depth table, reach and limits: the same
@@ -396,14 +430,15 @@ class _RawReach:
     The measured depths (finite, positive, within the limits) of a reader's table grow
     with ``raw`` (``raw / scale``), and a pixel's range ``z |r_c|`` with its depth, so the
     values in reach of a pixel are the measured ones in ``first .. last`` (the caller drops
-    the others, :attr:`measured`).
+    the others, :attr:`measured`). A pixel's ``last`` is found the first time it is asked
+    for (:meth:`last_at`) and kept: a scan reads the pixels of the tiles near the open
+    boundaries only, so a run finds the thresholds of the pixels it reads, not of every
+    pixel of the camera.
 
     Attributes
     ----------
     first : int
         The smallest raw value whose depth is measured.
-    last : (H, W) uint16
-        Per pixel, the largest raw value in reach (0: none).
     measured : (65536,) bool
         Raw values whose depth is measured.
     lower : (65536,) float
@@ -414,10 +449,22 @@ class _RawReach:
         bounds the depth of its measured ones from below.
     """
 
-    first: int
-    last: NDArray[np.uint16]
-    measured: BoolArray
-    lower: FloatArray
+    def __init__(
+        self,
+        first: int,
+        measured: BoolArray,
+        lower: FloatArray,
+        raws: NDArray[np.intp],
+        values: FloatArray,
+        norms: FloatArray,
+        reach: float,
+    ):
+        self.first, self.measured, self.lower = first, measured, lower
+        self._raws, self._values, self._reach = raws, values, reach
+        self._shape = norms.shape
+        self._norms = norms.ravel()
+        self._last = np.full(self._norms.size, -1, dtype=np.int32)  # -1: not found yet
+        self._whole: NDArray[np.uint16] | None = None
 
     @classmethod
     def of(
@@ -438,18 +485,6 @@ class _RawReach:
         values = z[raws].astype(np.float64)
         if raws.size == 0 or raws[0] == 0 or np.any(np.diff(values) < 0.0):
             return None
-        # count of values with value * norm <= reach per pixel, found by bisection on
-        # reach / norm, then moved (monotone) until the product itself agrees
-        count = np.searchsorted(values, (reach / norms).ravel(), side="right")
-        flat = norms.ravel()
-        while True:
-            more = (count < raws.size) & (values[np.minimum(count, raws.size - 1)] * flat <= reach)
-            count += more
-            fewer = (count > 0) & ~(values[np.maximum(count - 1, 0)] * flat <= reach)
-            count -= fewer
-            if not (np.any(more) or np.any(fewer)):
-                break
-        last = np.where(count > 0, raws[np.maximum(count - 1, 0)], 0)
         first = int(raws[0])
         keyed = np.arange(UINT16_MAX + 1 - first) + first  # the raw values >= first
         at = np.searchsorted(raws, keyed, side="left")
@@ -458,7 +493,43 @@ class _RawReach:
             at < raws.size, values[np.minimum(at, raws.size - 1)], np.inf
         )
         lower.setflags(write=False)
-        return cls(first, last.astype(np.uint16).reshape(norms.shape), measured, lower)
+        return cls(first, measured, lower, raws, values, np.asarray(norms, np.float64), reach)
+
+    def _find(self, pixels: NDArray[np.intp]) -> NDArray[np.intp]:
+        """The largest raw value in reach (0: none) of flat ``pixels`` (K,): the count of
+        values with ``value * norm <= reach``, found by bisection on ``reach / norm``, then
+        moved (monotone) until the product itself agrees."""
+        raws, values, reach = self._raws, self._values, self._reach
+        flat = self._norms[pixels]
+        count = np.searchsorted(values, reach / flat, side="right")
+        while True:
+            more = (count < raws.size) & (values[np.minimum(count, raws.size - 1)] * flat <= reach)
+            count += more
+            fewer = (count > 0) & ~(values[np.maximum(count - 1, 0)] * flat <= reach)
+            count -= fewer
+            if not (more.any() or fewer.any()):
+                break
+        return np.where(count > 0, raws[np.maximum(count - 1, 0)], 0)
+
+    def last_at(self, pixels: NDArray[np.intp]) -> NDArray[np.int32]:
+        """Per flat pixel of ``pixels`` (any shape), the largest raw value in reach (0:
+        none), found for the pixels not asked for before."""
+        got = self._last.take(pixels)
+        missing = got < 0
+        if missing.any():
+            new = np.unique(pixels[missing])
+            self._last[new] = self._find(new)
+            got = self._last.take(pixels)
+        return got
+
+    @property
+    def last(self) -> NDArray[np.uint16]:
+        """(H, W) uint16: per pixel, the largest raw value in reach (0: none)."""
+        if self._whole is None:
+            self.last_at(np.arange(self._norms.size))
+            self._whole = self._last.astype(np.uint16).reshape(self._shape)
+            self._whole.setflags(write=False)
+        return self._whole
 
 
 def _raw_thresholds(
@@ -615,11 +686,18 @@ def _tile_minima(
     return out.ravel()
 
 
-#: Above this many fine tiles to visit, sparse passes come first, each followed by a
-#: second cull: the middle pixel of each tile, then 3 more on a stride of 4 rows and
-#: columns (positions in a tile's row-major pixels, ``TILE_SIZE`` 8).
+#: Sparse passes over the fine tiles left to visit, each followed by a second cull: the
+#: middle pixel of each tile when more than 32 are left, then 3 more on a stride of 4 rows
+#: and columns when more than 128 are (positions in a tile's row-major pixels,
+#: ``TILE_SIZE`` 8). A pass costs about a cull (a fixed NumPy overhead of a fraction of a
+#: millisecond) and pays when the cull after it drops more tiles than that buys: the
+#: second, 3 pixels a tile, dropped a few of some 50 tiles on room-like frames.
 _SPARSE_TILES = 32
-_SPARSE_PASSES = (np.array([4 * 8 + 4]), np.array([0, 4, 4 * 8]))
+_SPARSE_PASSES = ((32, np.array([4 * 8 + 4])), (128, np.array([0, 4, 4 * 8])))
+#: With more fine tiles in reach than this, the coarse tiles are culled first (one cull
+#: of the coarse tiles and one of the fine tiles of those left, rather than one cull of
+#: every fine tile in reach: the fixed cost of a cull against its cost per tile).
+_COARSE_FIRST = 1024
 
 
 def _tile_keys(raw: NDArray[np.uint16], first: int, size: int) -> NDArray[np.uint16]:
@@ -632,8 +710,16 @@ def _tile_keys(raw: NDArray[np.uint16], first: int, size: int) -> NDArray[np.uin
         padded = np.full((th * size, tw * size), UINT16_MAX, dtype=np.uint16)
         padded[:h, :w] = key
         key = padded
-    rows = key.reshape(th, size, tw * size).min(axis=1)
-    return np.asarray(rows.reshape(th, tw, size).min(axis=2).ravel())
+    # elementwise minima of whole rows, then of columns (faster than min(axis=...) here)
+    rows = key.reshape(th, size, tw * size)
+    low = np.minimum(rows[:, 0], rows[:, 1]) if size > 1 else rows[:, 0].copy()
+    for i in range(2, size):
+        np.minimum(low, rows[:, i], out=low)
+    cols = low.reshape(th, tw, size)
+    out = np.minimum(cols[:, :, 0], cols[:, :, 1]) if size > 1 else cols[:, :, 0].copy()
+    for i in range(2, size):
+        np.minimum(out, cols[:, :, i], out=out)
+    return np.asarray(out.ravel())
 
 
 def _raw_tiles_blocked(
@@ -653,18 +739,20 @@ def _raw_tiles_blocked(
     Only one pass reads the whole image: the smallest raw key of each fine tile
     (:func:`_tile_keys`), which with :attr:`_RawReach.lower` and the tile's smallest ray
     norm bounds the range of the tile's pixels in reach from below. Then, without
-    looking at pixels, the coarse tiles that may block a boundary left open are found
-    (:func:`.tiles.open_tiles`), then their fine tiles that may; the pixels of those are
-    read (in reach as :func:`_in_reach` finds them, the same ranges) and tested exactly
-    (with many tiles, sparse passes first, each followed by another cull). A tile whose bound is
-    ``<= rho`` is read first: a pixel in reach that near blocks every boundary, as in
+    looking at pixels, the tiles that may block a boundary left open are found
+    (:func:`.tiles.open_tiles`; with many, the coarse tiles first, then their fine
+    tiles); the pixels of those are read (in reach as :func:`_in_reach` finds them, the
+    same ranges) and tested exactly (with many tiles, sparse passes first, each followed
+    by another cull), on the cones that still have an open boundary. A tile whose bound
+    is ``<= rho`` is read first: a pixel in reach that near blocks every boundary, as in
     :func:`_pixels_blocked`; else its bound becomes its pixels' true smallest range.
     """
     half_angles, lengths = cones.half_angles[which], cones.lengths[which]
     m = cones.boundaries
-    fine, coarse = levels.fine, levels.coarse
+    fine = levels.fine
     raw, metres, norms = z.values, z.table.metres, levels.norms
-    first, last, measured = thresholds.first, thresholds.last, thresholds.measured
+    first, measured = thresholds.first, thresholds.measured
+    matrix = frame.matrix
 
     def ranges(pixels: NDArray[np.intp]) -> FloatArray:
         """The ranges (m) of flat ``pixels`` (any shape, -1 padding), ``inf`` where not
@@ -672,14 +760,24 @@ def _raw_tiles_blocked(
         inside = pixels >= 0
         at = np.where(inside, pixels, 0)
         values = raw.take(at)
-        ok = inside & (values >= first) & (values <= last.take(at)) & measured[values]
+        ok = inside & (values >= first) & (values <= thresholds.last_at(at)) & measured[values]
         return np.where(ok, metres.take(values) * norms.take(at), np.inf)
 
-    def exact(pixels: NDArray[np.intp], r: FloatArray) -> BoolArray:
+    def test(pixels: NDArray[np.intp]) -> None:
+        """Or the exact test of ``pixels`` (flat, -1 padding) into ``blocked``, on the
+        cones with an open boundary (the others' rows are all true already)."""
+        r = ranges(pixels)
         keep = np.isfinite(r)
-        pixels, r = pixels[keep], r[keep]
-        units = levels.directions[pixels] @ frame.matrix
-        return points_blocked(r, units, half_angles, lengths, m, rho)
+        if not keep.any():
+            return
+        live = ~blocked.all(axis=1)
+        units = levels.directions[pixels[keep]] @ matrix
+        if live.all():
+            blocked[...] |= points_blocked(r[keep], units, half_angles, lengths, m, rho)
+        else:
+            blocked[live] |= points_blocked(
+                r[keep], units, half_angles[live], lengths[live], m, rho
+            )
 
     r_lo = thresholds.lower[_tile_keys(raw, first, fine.size)] * levels.norm_min
     near = np.flatnonzero(r_lo <= rho)
@@ -691,31 +789,30 @@ def _raw_tiles_blocked(
     blocked = already.copy()
     tiles = np.flatnonzero(r_lo <= lengths.max() + rho)  # the tiles with pixels in reach
     if tiles.size <= _SPARSE_TILES:  # few: their pixels are read without culling
-        pixels = fine.pixels[tiles].ravel()
-        return blocked | exact(pixels, ranges(pixels)) if tiles.size else blocked
-    children = levels.children
-    r_coarse = np.where(children >= 0, r_lo[np.maximum(children, 0)], np.inf).min(axis=1)
-    picked = open_tiles(r_coarse, coarse, frame, half_angles, lengths, ~blocked, rho)
-    tiles = children[picked].ravel()
-    tiles = tiles[tiles >= 0]
+        if tiles.size:
+            test(fine.pixels[tiles].ravel())
+        return blocked
 
     def cull(tiles: NDArray[np.intp]) -> NDArray[np.intp]:
-        r_tiles = np.full(r_lo.shape, np.inf)
-        r_tiles[tiles] = r_lo[tiles]
-        return open_tiles(r_tiles, fine, frame, half_angles, lengths, ~blocked, rho)
+        return open_tiles(r_lo, fine, frame, half_angles, lengths, ~blocked, rho, among=tiles)
 
+    if tiles.size > _COARSE_FIRST:
+        children = levels.children
+        r_coarse = np.where(children >= 0, r_lo[np.maximum(children, 0)], np.inf).min(axis=1)
+        picked = open_tiles(r_coarse, levels.coarse, frame, half_angles, lengths, ~blocked, rho)
+        tiles = children[picked].ravel()
+        tiles = np.sort(tiles[tiles >= 0])
+        tiles = tiles[r_lo[tiles] <= lengths.max() + rho]
     tiles = cull(tiles)
-    for offsets in _SPARSE_PASSES:
-        if tiles.size <= _SPARSE_TILES:
+    for above, offsets in _SPARSE_PASSES:
+        if tiles.size <= above:
             break
-        pixels = fine.pixels[tiles][:, offsets].ravel()
-        blocked |= exact(pixels, ranges(pixels))
-        if np.all(blocked):
+        test(fine.pixels[tiles][:, offsets].ravel())
+        if blocked.all():
             return blocked
         tiles = cull(tiles)
     if tiles.size:
-        pixels = fine.pixels[tiles].ravel()
-        blocked |= exact(pixels, ranges(pixels))
+        test(fine.pixels[tiles].ravel())
     return blocked
 
 
@@ -790,10 +887,10 @@ def _scan(
         blocked = known & (test_range <= lengths + rho)
         open_cones = ~np.all(blocked, axis=1)  # only these can still change
         reach_min = min_range
-        if near and np.any(open_cones) and not isinstance(z, RawDepth):
+        if near and open_cones.any() and not isinstance(z, RawDepth):
             z = _holes_as_near(z, rho, min_range, region)
             reach_min = min(min_range, rho)  # the holes, at rho, are measured points now
-        if np.any(open_cones):
+        if open_cones.any():
             blocked[open_cones] |= _pixels_blocked(
                 z, camera, cones, open_cones, blocked[open_cones], frame, rho, reach_min,
                 max_range, reach, region, levels,
@@ -988,9 +1085,11 @@ class DepthScanner:
                     field="ignore",
                 )
         near = _check_near_range(near_range)
+        # the tiles (built once per camera) serve the rho-neighbourhood of 16-bit frames only
+        tiled = rho > 0.0 and isinstance(z, RawDepth)
         return _scan(
             z, camera, self.cones, frame, rho, unknown, self.sampling, lo, hi, mask, pixels,
-            self._reach, near_range=near, levels=tile_levels(camera),
+            self._reach, near_range=near, levels=tile_levels(camera) if tiled else None,
             with_clear_length=clear_length,
         )  # fmt: skip
 

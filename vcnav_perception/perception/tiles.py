@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..camera.pinhole import PinholeCamera
 from ..vision.cones import ConeFrame
-from .arcs import arc_spans, cap_cos, polar
+from .arcs import arc_cover, cap_cos, polar
 
 __all__ = [
     "COARSE_TILES",
@@ -79,8 +80,9 @@ def pixel_tiles(camera: PinholeCamera) -> PixelTiles:
 class TileLevels:
     """Two levels of tiles of one camera, for culling a whole image without looking at
     most of its pixels: the :func:`pixel_tiles` (``fine``) and coarse tiles of
-    ``COARSE_TILES x COARSE_TILES`` fine ones (``coarse``, aligned with them), with what
-    a lower bound on a tile's ranges needs.
+    ``COARSE_TILES x COARSE_TILES`` fine ones (``coarse``, aligned with them; built when
+    first asked for: a scan needs them only with many tiles in reach), with what a lower
+    bound on a tile's ranges needs.
 
     Attributes
     ----------
@@ -96,14 +98,34 @@ class TileLevels:
     directions : (H * W, 3) float
         The camera's :attr:`~vcnav_perception.camera.pinhole.PinholeCamera.pixel_directions`, one
         row per flat pixel index.
+    camera : PinholeCamera
+        The camera they are of.
     """
 
     fine: PixelTiles
-    coarse: PixelTiles
-    children: NDArray[np.intp]
     norm_min: FloatArray
     norms: FloatArray
     directions: FloatArray
+    camera: PinholeCamera
+
+    @cached_property
+    def coarse(self) -> PixelTiles:
+        """The tiles of ``COARSE_TILES * TILE_SIZE`` pixels."""
+        return _build(self.camera, TILE_SIZE * COARSE_TILES)
+
+    @cached_property
+    def children(self) -> NDArray[np.intp]:
+        """(coarse tiles, COARSE_TILES ** 2) int: the fine tiles of each coarse tile."""
+        fine, coarse = self.fine, self.coarse
+        th, tw = len(fine.row_starts), len(fine.col_starts)
+        ch, cw = len(coarse.row_starts), len(coarse.col_starts)
+        k = COARSE_TILES
+        dv, du = np.divmod(np.arange(k * k), k)
+        rows = np.arange(ch)[:, None, None] * k + dv[None, None, :]
+        cols = np.arange(cw)[None, :, None] * k + du[None, None, :]
+        children = np.where((rows < th) & (cols < tw), rows * tw + cols, -1).reshape(ch * cw, -1)
+        children.setflags(write=False)
+        return children
 
 
 #: Levels by the camera's size and intrinsics (a sequence run makes its camera objects
@@ -118,24 +140,15 @@ def tile_levels(camera: PinholeCamera) -> TileLevels:
     levels = _LEVELS.get(key)
     if levels is None:
         fine = pixel_tiles(camera)
-        coarse = _build(camera, TILE_SIZE * COARSE_TILES)
-        th, tw = len(fine.row_starts), len(fine.col_starts)
-        ch, cw = len(coarse.row_starts), len(coarse.col_starts)
-        k = COARSE_TILES
-        dv, du = np.divmod(np.arange(k * k), k)
-        rows = np.arange(ch)[:, None, None] * k + dv[None, None, :]
-        cols = np.arange(cw)[None, :, None] * k + du[None, None, :]
-        children = np.where((rows < th) & (cols < tw), rows * tw + cols, -1).reshape(ch * cw, -1)
         norms = camera.pixel_ray_norms
         norm_min = np.minimum.reduceat(
             np.minimum.reduceat(norms, fine.row_starts, axis=0), fine.col_starts, axis=1
         ).ravel()
-        for array in (children, norm_min):
-            array.setflags(write=False)
+        norm_min.setflags(write=False)
         if len(_LEVELS) >= _LEVELS_KEPT:
             _LEVELS.clear()
         levels = _LEVELS[key] = TileLevels(
-            fine, coarse, children, norm_min, norms, camera.pixel_directions.reshape(-1, 3)
+            fine, norm_min, norms, camera.pixel_directions.reshape(-1, 3), camera
         )
     return levels
 
@@ -175,6 +188,8 @@ def open_tiles(
     lengths: FloatArray,
     still_open: BoolArray,
     rho: float,
+    *,
+    among: NDArray[np.intp] | None = None,
 ) -> NDArray[np.intp]:
     """Tiles that may hold a point blocking a still-open boundary (conservative).
 
@@ -182,17 +197,27 @@ def open_tiles(
     centre; it blocks at most the boundaries within ``delta*(r) <= delta*(r_min_j)`` of its
     direction (``kappa`` grows with ``r``), hence within ``delta*(r_min_j) + beta_j`` of the
     centre: the tile's arc, by the same span computation with ``kappa = cos(that angle)``.
+
+    ``r_min`` (tiles,) float, ``inf`` for a tile without points; ``among`` (K,) int,
+    ascending: only these tiles are looked at (the others as if their ``r_min`` were
+    ``inf``). Returns the chosen tiles' indices, ascending.
     """
     m = still_open.shape[1]
-    cand = np.flatnonzero(np.isfinite(r_min))
-    kappa = cap_cos(r_min[cand, None], lengths, rho)
+    finite = np.isfinite(r_min) if among is None else np.isfinite(r_min[among])
+    cand = np.flatnonzero(finite) if among is None else among[finite]
+    live = still_open.any(axis=1)  # a cone without an open boundary chooses no tile
+    if not live.all():
+        half_angles, lengths, still_open = half_angles[live], lengths[live], still_open[live]
+    kappa = cap_cos(r_min[cand][None, :], lengths[:, None], rho)  # (N, tiles)
     with np.errstate(invalid="ignore"):
-        angle = np.arccos(np.clip(kappa, -1.0, 1.0)) + tiles.radii[cand, None]
+        angle = np.arccos(np.clip(kappa, -1.0, 1.0)) + tiles.radii[cand][None, :]
     widened = np.where(kappa > 1.0, np.inf, np.cos(np.minimum(angle, np.pi)))
-    start, count = arc_spans(widened, *polar(tiles.centers[cand] @ frame.matrix), half_angles, m)
+    cos_g, sin_g, psi = (a.ravel() for a in polar(tiles.centers[cand] @ frame.matrix))
+    cover = arc_cover(widened, cos_g, sin_g, psi, half_angles, m)
     # open boundaries in [start, start + count): prefix sums over the doubled circle
     prefix = np.zeros((len(lengths), 2 * m + 1), dtype=np.intp)
     prefix[:, 1:] = np.cumsum(np.tile(still_open, 2), axis=1)
-    cone = np.arange(len(lengths))
-    hits = prefix[cone, start + count] - prefix[cone, start]
-    return cand[np.any(hits > 0, axis=1)]
+    opened = prefix[cover.cone, cover.start + cover.length] - prefix[cover.cone, cover.start]
+    chosen = np.any(cover.whole & (prefix[:, m] > 0)[:, None], axis=0)
+    chosen[cover.point[opened > 0]] = True
+    return cand[chosen]
