@@ -15,6 +15,7 @@ import yaml
 from helpers import changed, write_yaml
 from paths import REPO_ROOT
 
+from vcnav_perception._shared.files import MADE_BY
 from vcnav_perception._shared.resources import builtin_scenario
 from vcnav_perception.cli.commands import main
 
@@ -544,8 +545,8 @@ def test_concurrent_compares_into_one_folder_do_not_crash(tmp_path):
     ]
     results = [(p.communicate(timeout=300)[1], p.returncode) for p in procs]
     assert all(code == 0 for _, code in results), results
-    leftovers = [p.name for p in (tmp_path / "same").rglob("*") if p.name.startswith(".")]
-    assert leftovers == []
+    hidden = [p.name for p in (tmp_path / "same").rglob("*") if p.name.startswith(".")]
+    assert hidden == [MADE_BY]  # the folder's marker only: no temporary file left behind
 
 
 def test_run_comparison_refuses_unsafe_names_built_in_python(tmp_path):
