@@ -12,6 +12,7 @@ from helpers import tracks_snapshot
 from paths import REPO_ROOT
 
 from vcnav_perception._shared.errors import InputError
+from vcnav_perception._shared.resources import builtin_scenario
 from vcnav_perception.perception.predictive import GoalPath, reaching_path
 from vcnav_perception.prediction.tracking import Tracks
 from vcnav_perception.scenario import load_scenario
@@ -104,3 +105,18 @@ def test_rear_crosser_at_v_obs_is_avoided(name, planner):
     summary = simulate(scenario, planner).summary
     assert summary["outcome"] == "reached", summary
     assert summary["min_clearance_m"] > 0.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("planner", ["vcone", "vcone-modified"])
+def test_a_remembered_track_is_avoided_with_its_grown_uncertainty(planner):
+    """``fig13_multi_crowd``: avoiding a remembered track with the uncertainty of its last
+    view only (an earlier rule) flew ``vcone-modified`` into the L-block ``c2`` (clearance
+    -0.020 m; ``vcone`` passed 4 mm from it); avoided with the filter's grown uncertainty,
+    both pass it (:class:`TrackedSource`)."""
+    scenario = load_scenario(builtin_scenario("fig13_multi_crowd")).with_overrides(
+        perception="depth", prediction="tracked"
+    )
+    summary = simulate(scenario, planner).summary
+    assert summary["outcome"] == "reached", summary
+    assert summary["min_clearance_m"] > 0.1

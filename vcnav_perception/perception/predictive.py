@@ -239,8 +239,9 @@ def reaching_path(
     and only ``max_coast_std`` ends the memory, as fragile as ``persist_time`` (measured:
     collided at 1.0 and 2.0 m, avoided at 1.5 and 3.0 m). The uncertainty carried from
     the last view without acceleration noise (``q = 0``) kept the crosser beside a
-    fleeing UAV until the run was trapped. The planner avoids a remembered track with
-    the same uncertainty (:class:`TrackedSource`).
+    fleeing UAV until the run was trapped. (Those figures are of the noise model before
+    ``accel_psd`` 1e-3.) The planner avoids a kept track with the filter's grown
+    uncertainty (:class:`TrackedSource`).
 
     Parameters
     ----------
@@ -285,19 +286,16 @@ class TrackedSource:
     Holds a :class:`~vcnav_perception.prediction.tracking.Tracker` and nothing of the scene: what it
     knows comes from the frames :meth:`predict` is given.
 
-    Each track is predicted with the uncertainty its last update left
-    (:attr:`~vcnav_perception.prediction.tracking.Tracks.seen_covariance`): a track in view
-    with that of this frame, a remembered one (out of view, hidden) with that of its last
-    view, moved along its velocity estimate and growing with the look-ahead by ``n_sigma``
-    of that velocity 1-sigma. The filter's own covariance, which keeps growing while a
-    track coasts (the acceleration noise), stays in :attr:`tracks`. Avoiding that grown
-    extent made the UAV flee from what it remembered: on ``rear_left_v050`` the coasting
-    position 1-sigma reached 0.95 m 5 s after the last view and 8 m after 26 s (the
-    estimate stayed within 0.2 m of the crosser); kept while it could reach the way
-    (:func:`reaching_path`), the grown extent pushed the UAV 16 m off its way (59 s to the
-    goal, 36 s with the last view's uncertainty), and on held-out episode
-    ``gen-s1-e00070`` it trapped the UAV behind a slow crosser. What this does not cover:
-    an obstacle that changes its velocity while out of view.
+    Each track is predicted with the filter's covariance at the time asked: a track in view
+    with that of this frame, a remembered one (out of view, hidden) with the uncertainty of
+    its last view grown by the acceleration noise since (an unseen obstacle may have
+    turned), moved along its velocity estimate and growing with the look-ahead by
+    ``n_sigma`` of that velocity 1-sigma. Whether a remembered track is kept is decided on
+    the uncertainty of its last view instead (:func:`reaching_path`). Avoiding the extent
+    of the last view only (an earlier rule of this package) let ``fig13_multi_crowd`` fly
+    into its L-block with ``vcone-modified`` (clearance -0.020 m) once the noise model
+    made the sigmas consistent; with the grown extent it passes 0.78 m away and the rear
+    crossers at ``v_obs`` are still avoided (measured on this package's crossing family).
 
     Parameters
     ----------
@@ -342,10 +340,8 @@ class TrackedSource:
             self._updated = self.tracker.update(frame, reaches_path=reach)
         self._frames += 1
         self.tracks = self._updated.predicted(t)
-        remembered = self.tracks
-        if remembered.seen_covariance is not None:  # as last seen (class docstring)
-            remembered = replace(remembered, covariance=remembered.seen_covariance)
-        return spheres_from_tracks(remembered, t, n_sigma=self.config.n_sigma)
+        # avoided with the filter's covariance, grown while a track coasts (class docstring)
+        return spheres_from_tracks(self.tracks, t, n_sigma=self.config.n_sigma)
 
 
 class OracleSource:
