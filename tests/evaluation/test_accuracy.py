@@ -329,7 +329,7 @@ def test_cli_accuracy_says_which_frames_of_a_recording_it_leaves_out(tmp_path, c
     assert sorted({r["frame"] for r in rows_of(out / "accuracy.csv")}) == ["0", "1", "3"]
     unread = "1 of 5 frames cannot be read and are left out of the scores (frame 2 ("
     unposed = "1 of 5 frames have no pose and are left out of the reference and the scores"
-    assert unread in err and "2.png): not an image OpenCV can decode" in err
+    assert unread in err and "2.png): cannot decode: truncated PNG" in err
     assert unposed in err and "(frames 4)" in err and "--poses, --pose-tolerance" in err
     warnings = yaml.safe_load((out / "accuracy.json").read_text())["warnings"]
     assert len(warnings) == 2 and unread in warnings[0] and unposed in warnings[1]
