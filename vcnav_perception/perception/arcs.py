@@ -50,10 +50,8 @@ from ..vision.cones import ConeFrame, VisionCones
 __all__ = [
     "ArcCover",
     "arc_cover",
-    "arc_spans",
     "blocked_by_points",
     "cap_cos",
-    "mark_spans",
     "points_blocked",
     "polar",
 ]
@@ -85,31 +83,6 @@ def polar(unit: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     return cos_g, sin_g, psi
 
 
-def arc_spans(
-    kappa: FloatArray,
-    cos_g: FloatArray,
-    sin_g: FloatArray,
-    psi: FloatArray,
-    half_angles: FloatArray,
-    m: int,
-) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Boundaries ``k`` of each cone with ``cos delta(k) >= kappa`` as circular spans.
-
-    ``kappa`` is (P, N), the polar angles (P, 1). Returns ``start`` in ``[0, M)`` and
-    ``count`` in ``[0, M]`` (P, N): the span is ``start, start + 1, ... (mod M)``.
-    """
-    num = kappa - cos_g * np.cos(half_angles)
-    den = sin_g * np.sin(half_angles)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        c = np.where(den < _ON_AXIS, np.where(num <= 0.0, -np.inf, np.inf), num / den)
-    half = np.arccos(np.clip(c, -1.0, 1.0))
-    step = 2.0 * np.pi / m
-    first = np.ceil((psi - half) / step)
-    count = np.clip(np.floor((psi + half) / step) - first + 1.0, 0.0, m).astype(np.intp)
-    count = np.where(c <= -1.0, m, np.where(c > 1.0, 0, count))
-    return np.mod(first.astype(np.intp), m), count
-
-
 class ArcCover(NamedTuple):
     """The boundaries that points block on each cone, as :func:`arc_cover` gives them.
 
@@ -120,8 +93,8 @@ class ArcCover(NamedTuple):
     cone, point : (K,) int
         The pairs with a partial arc (``-1 < C <= 1``), in row-major (cone, point) order.
     start, length : (K,) int
-        Their circular spans, as :func:`arc_spans` gives them (``start``, ``count``):
-        ``start`` in ``[0, M)``, ``length`` in ``[0, M]``.
+        Their circular spans of boundaries ``k`` with ``cos delta(k) >= kappa``: ``start,
+        start + 1, ... (mod M)``, ``start`` in ``[0, M)``, ``length`` in ``[0, M]``.
     """
 
     whole: BoolArray
@@ -139,11 +112,11 @@ def arc_cover(
     half_angles: FloatArray,
     m: int,
 ) -> ArcCover:
-    """:func:`arc_spans` in compressed form, cones first: ``kappa`` (N, P), the polar
-    angles (P,), ``half_angles`` (N,).
+    """Boundaries ``k`` of each cone with ``cos delta(k) >= kappa`` as circular spans, in
+    compressed form, cones first: ``kappa`` (N, P), the polar angles (P,), ``half_angles``
+    (N,).
 
-    The same spans as :func:`arc_spans` (the same operations on the same numbers), but
-    the arc ``acos(C)`` and its span are computed only for the pairs with ``-1 < C <= 1``;
+    The arc ``acos(C)`` and its span are computed only for the pairs with ``-1 < C <= 1``;
     the others are the whole cone (``C <= -1``) or nothing (``C > 1``). Most pairs are one
     or the other (a point out of a cone's reach has ``kappa = inf``), and the layout puts
     the many points, not the few cones, along the inner axis of every operation.
@@ -165,7 +138,8 @@ def arc_cover(
 
 
 def _cover_marks(cover: ArcCover, n: int, m: int) -> BoolArray:
-    """Union of the spans of ``cover`` per cone : (N, M) bool (as :func:`mark_spans`)."""
+    """Union of the spans of ``cover`` per cone : (N, M) bool, by a circular difference
+    array: +1 at ``start``, -1 at ``start + length`` in ``2M`` slots, cumulative sum, fold."""
     size = 2 * m * n
     row = (2 * m) * cover.cone
     diff = np.bincount(row + cover.start, minlength=size) - np.bincount(
@@ -175,19 +149,6 @@ def _cover_marks(cover: ArcCover, n: int, m: int) -> BoolArray:
     marked = (spans[:, :m] + spans[:, m:]) > 0
     marked[cover.whole.any(axis=1)] = True
     return marked
-
-
-def mark_spans(start: NDArray[np.intp], count: NDArray[np.intp], m: int) -> BoolArray:
-    """Union of circular spans (P, N) per cone : (N, M) bool, by a circular difference array:
-    +1 at ``start``, -1 at ``start + count`` in ``2M`` slots, cumulative sum, fold."""
-    n = start.shape[1]
-    row = (2 * m) * np.arange(n)
-    size = 2 * m * n
-    diff = np.bincount((row + start).ravel(), minlength=size) - np.bincount(
-        (row + start + count).ravel(), minlength=size
-    )
-    cover = np.cumsum(diff.reshape(n, 2 * m), axis=1)
-    return (cover[:, :m] + cover[:, m:]) > 0
 
 
 def points_blocked(
