@@ -558,6 +558,18 @@ def test_raw_samples_and_counts_are_those_of_the_whole_conversion() -> None:
         np.testing.assert_array_equal(a.range, b.range)
 
 
+def _assert_same_scan(a, b, cones, rho, seen):
+    """Scans ``a`` and ``b`` equal bit for bit; counts in ``seen`` the free boundaries and
+    those whose own sample is clear but the neighbourhood test blocks (what the comparison
+    exercised)."""
+    np.testing.assert_array_equal(a.free, b.free)
+    np.testing.assert_array_equal(a.known, b.known)
+    np.testing.assert_array_equal(a.range, b.range)
+    own = b.known & (b.range > cones.lengths[:, None] + rho)
+    seen["free"] += int(np.count_nonzero(b.free & b.known))
+    seen["by_neighbours"] += int(np.count_nonzero(own & ~b.free))
+
+
 def _room_millimetres(
     camera: PinholeCamera, rng: np.random.Generator, wall: float = 1.5, boxes: int = 5
 ) -> NDArray[np.uint16]:
@@ -608,12 +620,7 @@ def test_scanner_tiles_of_integers_give_the_scan_of_their_metres(monkeypatch) ->
                 a = scanner.scan(image, heading, rho, min_range=limits[0], max_range=limits[1])
                 b = scan_depth(image.metres(), camera, CONES, heading, rho,
                                min_range=limits[0], max_range=limits[1])  # fmt: skip
-                np.testing.assert_array_equal(a.free, b.free)
-                np.testing.assert_array_equal(a.known, b.known)
-                np.testing.assert_array_equal(a.range, b.range)
-                own = b.known & (b.range > CONES.lengths[:, None] + rho)
-                seen["free"] += int(np.count_nonzero(b.free & b.known))
-                seen["by_neighbours"] += int(np.count_nonzero(own & ~b.free))
+                _assert_same_scan(a, b, CONES, rho, seen)
                 seen["all_blocked"] += int(not b.free.any())
     assert calls  # the tile path was taken
     assert all(n > 0 for n in seen.values()), seen
@@ -1214,11 +1221,6 @@ def test_tiled_scan_of_real_integer_frames_is_the_per_pixel_test(
                 direct.setattr(depth_module, "_DIRECT_PIXELS", 10**9)
                 b = scan_depth(image.metres(), camera, cones, heading, rho, unknown=unknown,
                                min_range=lo, max_range=hi)  # fmt: skip
-            np.testing.assert_array_equal(a.free, b.free)
-            np.testing.assert_array_equal(a.known, b.known)
-            np.testing.assert_array_equal(a.range, b.range)
-            own = b.known & (b.range > cones.lengths[:, None] + rho)
-            seen["free"] += int(np.count_nonzero(b.free & b.known))
-            seen["by_neighbours"] += int(np.count_nonzero(own & ~b.free))
+            _assert_same_scan(a, b, cones, rho, seen)
     assert len(calls) == 3 * len(frames)  # every scan took the tiled path
     assert all(n > 0 for n in seen.values()), seen
