@@ -16,6 +16,7 @@ from vcnav_perception.prediction.moving_spheres import (
     first_contact,
     merge_blocked,
     oracle_spheres,
+    pieces_blocked,
     segments_blocked,
     spheres_from_tracks,
 )
@@ -137,6 +138,30 @@ def test_exact_test_against_dense_sampling_both_ways(windows):
         widen = (rel_speed + spheres.growth / speed) * ds / 2
         covered = np.any(holds & (gap <= reach + widen), axis=(1, 2))
         assert not np.any(exact & ~covered)
+
+
+@pytest.mark.parametrize("windows", [False, True])
+def test_pieces_blocked_is_the_one_piece_test_of_every_piece(windows):
+    """``pieces_blocked`` (every piece in one pass, the memory rule's test) gives for each
+    piece exactly what ``segments_blocked`` gives for that piece alone; both outcomes occur."""
+    rng = np.random.default_rng(23)
+    fields = ("centers", "velocities", "radii", "growth", "tau_start", "tau_end", "source")
+    outcomes = set()
+    for _ in range(40):
+        spheres, d, length, speed = _random_case(rng, windows)
+        origin = rng.uniform(-1.0, 1.0, 3)
+        for i in range(5):
+            got = pieces_blocked(origin, d[i], float(length[i]), speed, spheres, RHO)
+            alone = [
+                bool(segments_blocked(
+                    origin, d[i : i + 1], float(length[i]), speed,
+                    MovingSpheres(*(getattr(spheres, f)[j : j + 1] for f in fields)), RHO,
+                )[0])
+                for j in range(len(spheres))
+            ]  # fmt: skip
+            assert got.tolist() == alone
+            outcomes.update(alone)
+    assert outcomes == {True, False}
 
 
 def test_static_spheres_match_the_instantaneous_sphere_backend():

@@ -74,7 +74,7 @@ from ..prediction.moving_spheres import (
     blocked_boundaries,
     merge_blocked,
     oracle_spheres,
-    segments_blocked,
+    pieces_blocked,
     spheres_from_tracks,
 )
 from ..prediction.tracking import Tracker, TrackerConfig, Tracks, tracked_pixels
@@ -266,17 +266,13 @@ def reaching_path(
         spheres_from_tracks(tracks, tracks.time, n_sigma=n_sigma), p, path.clearance
     )
     row = {int(i): k for k, i in enumerate(tracks.ids)}
-    for j in range(len(spheres)):  # a few tracks: one exact test per track and speed
-        piece = MovingSpheres(*(getattr(spheres, f)[j : j + 1] for f in _PIECE_FIELDS))
-        for v in path.speeds:
-            length = min(distance, v * path.horizon)
-            if segments_blocked(p, direction, length, v, piece, path.clearance):
-                out[row[int(spheres.source[j])]] = True
-                break
+    blocking = np.zeros(len(spheres), dtype=bool)
+    for v in path.speeds:  # one exact test per piece and speed, every piece at once
+        length = min(distance, v * path.horizon)
+        blocking |= pieces_blocked(p, direction, length, v, spheres, path.clearance)
+    for j in np.flatnonzero(blocking):
+        out[row[int(spheres.source[j])]] = True
     return out
-
-
-_PIECE_FIELDS = ("centers", "velocities", "radii", "growth", "tau_start", "tau_end", "source")
 
 
 # --------------------------------------------------------------------------- sources

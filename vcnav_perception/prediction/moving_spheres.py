@@ -65,12 +65,14 @@ __all__ = [
     "first_contact",
     "merge_blocked",
     "oracle_spheres",
+    "pieces_blocked",
     "segments_blocked",
     "spheres_from_tracks",
 ]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.intp]
 
 #: Default chord length of the oracle's samples for non-linear motions, s.
 ORACLE_STEP = 0.25
@@ -253,6 +255,43 @@ def segments_blocked(
     shape, pairs = _segment_quadratics(origin, directions, lengths, speed, spheres, clearance)
     if pairs is None:
         return np.zeros(shape, dtype=bool)
+    return np.any(_pairs_blocked(pairs[1:]), axis=1).reshape(shape)
+
+
+def pieces_blocked(
+    origin: ArrayLike,
+    direction: ArrayLike,
+    length: float,
+    speed: float,
+    spheres: MovingSpheres,
+    clearance: float,
+) -> BoolArray:
+    """Which pieces block one segment flown at ``speed`` : (K,) bool, one per piece of
+    ``spheres`` (:func:`segments_blocked` of that segment and that piece alone, for every
+    piece in one pass: the same quadratics, the same test).
+
+    Parameters
+    ----------
+    origin : (3,) float
+        Segment start, m.
+    direction : (3,) float
+        Unit direction.
+    length : float
+        Segment length, m.
+    speed, spheres, clearance
+        As :func:`segments_blocked`.
+    """
+    out = np.zeros(len(spheres), dtype=bool)
+    d = np.asarray(direction, dtype=np.float64).reshape(1, 3)
+    _, pairs = _segment_quadratics(origin, d, length, speed, spheres, clearance)
+    if pairs is not None:
+        out[pairs[0]] = _pairs_blocked(pairs[1:])[0]
+    return out
+
+
+def _pairs_blocked(pairs: _Pairs) -> BoolArray:
+    """Which (segment, piece) pairs of :func:`_segment_quadratics` come within the
+    clearance: (S, K) bool, ``q(s) <= 0`` at the lowest point of the arc window."""
     quad, half, const, lo, hi = pairs
     valid = lo <= hi
 
@@ -263,7 +302,7 @@ def segments_blocked(
         vertex = np.where(quad > 0.0, -half / quad, lo)
     vertex = np.clip(vertex, lo, hi)
     lowest = np.minimum(np.minimum(q(np.broadcast_to(lo, hi.shape)), q(hi)), q(vertex))
-    return np.any(valid & (lowest <= 0.0), axis=1).reshape(shape)
+    return valid & (lowest <= 0.0)
 
 
 def first_contact(
@@ -297,7 +336,7 @@ def first_contact(
     shape, pairs = _segment_quadratics(origin, directions, lengths, speed, spheres, clearance)
     if pairs is None:
         return np.full(shape, np.inf)
-    quad, half, const, lo, hi = pairs
+    quad, half, const, lo, hi = pairs[1:]
     lo = np.broadcast_to(lo, quad.shape)
     valid = lo <= hi
     q_lo = (quad * lo + 2.0 * half) * lo + const
@@ -314,6 +353,8 @@ def first_contact(
 
 #: ``(A, B, C, lo, hi)`` of :func:`_segment_quadratics`.
 _Pairs = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
+#: ``(kept, A, B, C, lo, hi)``: which pieces the pairs are of, (K,) int, and the pairs.
+_KeptPairs = tuple[IntArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
 
 
 def _segment_quadratics(
@@ -323,12 +364,13 @@ def _segment_quadratics(
     speed: float,
     spheres: MovingSpheres,
     clearance: float,
-) -> tuple[tuple[int, ...], _Pairs | None]:
+) -> tuple[tuple[int, ...], _KeptPairs | None]:
     """The checked inputs of :func:`segments_blocked` and :func:`first_contact` as the
     quadratic ``q(s) = A s^2 + 2 B s + C`` of every (segment, reachable piece) pair (module
-    docstring): ``(shape, (A, B, C, lo, hi))`` with ``shape`` the segments' shape, ``A, B,
-    hi`` of shape (S, K), ``C`` (K,), ``lo`` (1, K) (each piece's arc window ``[lo, hi]``);
-    ``(shape, None)`` when no piece can reach any segment.
+    docstring): ``(shape, (kept, A, B, C, lo, hi))`` with ``shape`` the segments' shape,
+    ``kept`` (K,) the indices of the reachable pieces, ``A, B, hi`` of shape (S, K), ``C``
+    (K,), ``lo`` (1, K) (each piece's arc window ``[lo, hi]``); ``(shape, None)`` when no
+    piece can reach any segment.
 
     Raises
     ------
@@ -368,7 +410,7 @@ def _segment_quadratics(
     lo = np.maximum(v * spheres.tau_start[keep], 0.0)[None, :]  # (1, K)
     with np.errstate(invalid="ignore"):
         hi = np.minimum(v * spheres.tau_end[keep][None, :], length[:, None])  # (S, K)
-    return shape, (quad, half, const, lo, hi)
+    return shape, (np.flatnonzero(keep), quad, half, const, lo, hi)
 
 
 def _reachable(
