@@ -55,6 +55,64 @@ def test_decimation_fills_holes_ignores_lone_far_samples_and_keeps_the_near_side
     assert valid[1, 0] and z[1, 0] == pytest.approx(2.0)
 
 
+def _decimated_by_sorting(depth, cfg):
+    """Step 1 of the tracking module's docstring written out block by block: the four
+    samples sorted, the median of the near ones (the nearer side of an edge)."""
+    s = cfg.stride
+    h, w = -(-depth.shape[0] // s), -(-depth.shape[1] // s)
+    padded = np.full((h * s, w * s), np.nan, dtype=depth.dtype)
+    padded[: depth.shape[0], : depth.shape[1]] = depth
+    samples = np.stack([padded[a::s, b::s] for a in (0, s // 2) for b in (0, s // 2)])
+    with np.errstate(invalid="ignore"):
+        far = samples > cfg.max_range
+        near = (samples >= cfg.min_range) & ~far
+    n_near, n_far = near.sum(axis=0), far.sum(axis=0)
+    n_unknown = len(samples) - n_near - n_far
+    valid = (n_near >= 1) & (n_near >= n_far)
+    unknown = ~valid & (n_unknown > n_far)
+    z = np.where(unknown, np.nan, np.inf)
+    ordered = np.sort(np.where(near, samples, np.inf), axis=0)
+    a, b, c = (ordered[i].astype(np.float64) for i in range(3))
+
+    def joined(lo, hi):
+        with np.errstate(invalid="ignore"):
+            return hi - lo <= cfg.depth_jump + cfg.depth_jump_ratio * lo
+
+    median = {1: a, 2: np.where(joined(a, b), 0.5 * (a + b), a), 3: b,
+              4: np.where(joined(b, c), 0.5 * (b + c), b)}  # fmt: skip
+    for count, value in median.items():
+        pick = valid & (n_near == count)
+        z[pick] = value[pick]
+    return z, valid, unknown
+
+
+@pytest.mark.parametrize("sensor", ["none", "d435", "d435+dropout:0.02", "kinect_v1"])
+def test_decimation_is_the_block_median_wherever_the_obstacles_are(sensor):
+    """The decimation computes its medians on the near blocks' bounding box only: the same
+    values, bit for bit, as the block-by-block median of the whole image; for one obstacle
+    against the sky (a small box), a floor filling the image's lower part (a wide one),
+    nothing in view (no box), and an image whose size is not a multiple of the stride."""
+    pose = camera_pose([0.0, 0.0, 2.0], [1.0, 0.0, 0.0])
+    floor = trimesh.creation.box(extents=(40.0, 40.0, 0.1))
+    scenes = {
+        "ball": [_ball([6.0, 1.0, 2.5], 0.6).world_mesh(0.0)],
+        "floor": [floor, _ball([5.0, -1.0, 2.0], 0.5).world_mesh(0.0)],
+        "sky": [_ball([-6.0, 0.0, 2.0], 0.5).world_mesh(0.0)],  # behind the camera
+    }
+    cfg = TrackerConfig()
+    valid_blocks = []
+    for name, meshes in scenes.items():
+        clean = render_depth(meshes, VGA, pose)
+        depth = clean if sensor == "none" else parse_sensor(sensor).apply(clean, VGA, 7)[0]
+        for image in (depth, depth[:, :-3]):
+            got = decimate_depth(image, cfg.stride, cfg)
+            want = _decimated_by_sorting(image, cfg)
+            for g, w in zip(got, want, strict=True):
+                assert g.shape == w.shape and np.array_equal(g, w, equal_nan=True), name
+            valid_blocks.append(int(np.count_nonzero(got[1])))
+    assert min(valid_blocks) == 0 and max(valid_blocks) >= 1000  # no box, and a wide one
+
+
 @pytest.mark.parametrize("sensor", ["d435", "d435+dropout:0.02", "d435+dropout:0.05"])
 def test_a_sphere_through_the_sensor_is_one_whole_cluster_with_its_centre(sensor):
     """A 0.9 m sphere 5 m ahead through the d435 model, with 0-5 % dropout: one cluster,

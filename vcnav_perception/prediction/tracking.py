@@ -587,21 +587,22 @@ def _block_rays(camera: PinholeCamera, stride: int) -> tuple[FloatArray, FloatAr
 
 def _classify_samples(
     z_full: NDArray[Any], s: int, offsets: tuple[int, ...], cfg: TrackerConfig
-) -> tuple[NDArray[np.int8], NDArray[np.int8], NDArray[np.int8], NDArray[Any]]:
+) -> tuple[NDArray[np.int8], NDArray[np.int8], NDArray[np.int8], NDArray[Any], BoolArray]:
     """The samples of every ``s x s`` block of ``z_full`` (H, W), classified in one pass
     over all of them (a speed-up of the per-sample loop; the same values): the counts of
     near (in range), far (beyond ``max_range``, ``+inf`` included) and unknown samples per
-    block, (h, w) int8 each, and the samples with every sample that is not near set to
-    ``+inf``, (S, h, w) in ``z_full``'s dtype (``S = len(offsets) ** 2``, in the order
-    (row offset, column offset))."""
+    block, (h, w) int8 each, the samples, (S, h, w) in ``z_full``'s dtype (``S =
+    len(offsets) ** 2``, in the order (row offset, column offset)), and which are near,
+    (S, h, w) bool."""
     samples = np.stack([z_full[a::s, b::s] for a in offsets for b in offsets])
     with np.errstate(invalid="ignore"):
         far = samples > cfg.max_range  # +inf included
         near = (samples >= cfg.min_range) & ~far  # NaN: neither
-    n_near = near.sum(axis=0, dtype=np.int8)
-    n_far = far.sum(axis=0, dtype=np.int8)
+    # summed as int8 views of the masks (the same counts; a bool sum cast to int8 costs 3x)
+    n_near = near.view(np.int8).sum(axis=0, dtype=np.int8)
+    n_far = far.view(np.int8).sum(axis=0, dtype=np.int8)
     n_unknown = (len(samples) - n_near - n_far).astype(np.int8)
-    return n_near, n_far, n_unknown, np.where(near, samples, np.inf)
+    return n_near, n_far, n_unknown, samples, near
 
 
 def decimate_depth(
@@ -636,9 +637,21 @@ def decimate_depth(
     if depth.shape != (h * s, w * s):  # a partial last block: its missing samples invalid
         z_full = np.full((h * s, w * s), np.nan, dtype=depth.dtype)
         z_full[: depth.shape[0], : depth.shape[1]] = depth
-    n_near, n_far, n_unknown, near_values = _classify_samples(z_full, s, offsets, cfg)
+    n_near, n_far, n_unknown, samples, near = _classify_samples(z_full, s, offsets, cfg)
+    valid = (n_near >= 1) & (n_near >= n_far)
+    unknown = ~valid & (n_unknown > n_far)
+    z = np.where(unknown, np.nan, np.inf)
+    # the median only where a block can be valid: the near blocks' bounding box (an
+    # obstacle against the sky is a few hundred of the image's blocks)
+    rows, cols = np.flatnonzero(valid.any(axis=1)), np.flatnonzero(valid.any(axis=0))
+    if rows.size == 0:
+        return z, valid, unknown
+    box = np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+    n_near = n_near[box]
+    # every sample that is not near set to +inf
+    near_values = np.where(near[(slice(None), *box)], samples[(slice(None), *box)], np.inf)
     if len(near_values) == 1:
-        z = near_values[0].astype(np.float64)
+        z_box = near_values[0].astype(np.float64)
     else:  # sort the four samples (a sorting network), take the median of the near ones
         # in the image's own dtype (min and max are exact), the three lowest in float64 after
         a, b, c, d = near_values
@@ -652,10 +665,9 @@ def decimate_depth(
             # two samples farther apart than a depth step straddle an edge: the nearer one
             two = np.where(b - a <= cfg.depth_jump + cfg.depth_jump_ratio * a, 0.5 * (a + b), a)
             four = np.where(c - b <= cfg.depth_jump + cfg.depth_jump_ratio * b, 0.5 * (b + c), b)
-        z = np.select([n_near == 1, n_near == 2, n_near == 3], [a, two, b], four)
-    valid = (n_near >= 1) & (n_near >= n_far)
-    unknown = ~valid & (n_unknown > n_far)
-    z = np.where(valid, z, np.where(unknown, np.nan, np.inf))
+        # by the count of near samples (nested np.where: np.select's values, in less time)
+        z_box = np.where(n_near == 1, a, np.where(n_near == 2, two, np.where(n_near == 3, b, four)))
+    z[box] = np.where(valid[box], z_box, z[box])
     return z, valid, unknown
 
 
