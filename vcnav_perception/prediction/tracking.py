@@ -703,16 +703,20 @@ def _detect(
     if len(ids) == 0:
         return _no_detections(time, labels, s, unknown_share)
 
-    keep = crop_labels >= 0
-    # the clustered pixels sorted by cluster once (stable: row-major within a cluster)
-    kr, kc = np.nonzero(keep)
-    order = np.argsort(crop_labels[kr, kc], kind="stable")
-    kr, kc = kr[order], kc[order]
-    lab = crop_labels[kr, kc]
+    # the clustered pixels sorted by cluster once (stable: row-major within a cluster), as
+    # flat indices into the box (``at``) and the whole decimated image (``whole``): 1-D
+    # gathers (np.take) cost less than 2-D fancy indexing
+    flat_labels = crop_labels.reshape(-1)
+    at = np.flatnonzero(flat_labels >= 0)
+    at = at[np.argsort(flat_labels[at], kind="stable")]
+    kr, kc = np.divmod(at, c1 - c0)
+    whole = (kr + r0) * w + (kc + c0)
+    lab = flat_labels[at]
     n = len(ids)
     groups = _Groups(lab, n)
-    p = rays[kr, kc] * z[kr, kc][:, None]  # camera-frame points (P, 3)
-    unit = block_units[box][kr, kc]
+    # camera-frame points (P, 3)
+    p = np.take(block_rays.reshape(-1, 3), whole, axis=0) * zd.reshape(-1)[whole][:, None]
+    unit = np.take(block_units.reshape(-1, 3), whole, axis=0)
     m = groups.sum(unit)
     m /= np.linalg.norm(m, axis=1, keepdims=True)
     # re-centre the axis on the middle of the cluster's extent in the tangent plane at m
@@ -759,14 +763,14 @@ def _detect(
     border[:, 0] |= c0 == 0
     border[:, -1] |= c1 == w
     flags = _truncation(z, crop_labels, unknown, border, cfg)
-    cut, beside_unknown, outline = (x[kr, kc] for x in flags)
+    cut, beside_unknown, outline = (x.reshape(-1)[at] for x in flags)
     # unknown pixels cut a cluster when they line a large part of its outline (a view
     # into a hole, a blank band); the odd dropout pixel or a shadow's sliver does not
     holes = groups.sum(beside_unknown.astype(np.float64))
     truncated = (groups.max(cut.astype(np.int8)) > 0) | (
         holes > cfg.unknown_outline_share * groups.sum(outline.astype(np.float64))
     )
-    at_border = groups.max(border[kr, kc].astype(np.int8)) > 0
+    at_border = groups.max(border.reshape(-1)[at].astype(np.int8)) > 0
     return Detections(
         time=time,
         centers=centers_cam @ pose[:3, :3].T + pose[:3, 3],
