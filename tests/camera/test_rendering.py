@@ -17,7 +17,13 @@ from trimesh.ray import ray_triangle
 from vcnav_perception._shared._open3d import open3d
 from vcnav_perception._shared.errors import InputError
 from vcnav_perception.camera.pinhole import PinholeCamera, camera_pose
-from vcnav_perception.camera.rendering import DepthRenderer, render_depth, sphere_pixel_bounds
+from vcnav_perception.camera.poses import rigid_pose
+from vcnav_perception.camera.rendering import (
+    DepthRenderer,
+    check_pose,
+    render_depth,
+    sphere_pixel_bounds,
+)
 from vcnav_perception.world.geometry import rotation_from_euler_deg
 from vcnav_perception.world.obstacles import (
     ConstantVelocity,
@@ -560,3 +566,24 @@ def test_boxes_reaching_behind_the_camera_read_what_casting_every_ray_reads() ->
     )
     assert np.isfinite(depth).mean() > 0.3
     assert depth.tobytes() == expected.tobytes()
+
+
+def test_check_pose_remembers_poses_without_changing_what_it_gives():
+    """A pose checked again (remembered) gives what ``rigid_pose`` gives, as a fresh copy
+    (a caller changing it changes nothing later), for an exact and a near-rigid pose
+    (repaired), and a bad pose is refused every time, never remembered."""
+    exact = camera_pose([1.0, 2.0, 3.0], [0.3, 1.0, 0.1])
+    near = exact.copy()
+    near[:3, :3] *= 1.0 + 1e-7  # within tolerance: re-orthonormalised
+    for pose in (exact, near, exact, near):
+        first = check_pose(pose)
+        first[:3, 3] = 99.0
+        again = check_pose(pose)
+        assert np.array_equal(again, rigid_pose(pose)[0])
+        assert not np.array_equal(again, first)
+    assert not np.array_equal(check_pose(near), near)  # repaired, not passed through
+    bad = exact.copy()
+    bad[0, 0] = 2.0
+    for _ in range(2):
+        with pytest.raises(InputError, match="not a rotation"):
+            check_pose(bad)

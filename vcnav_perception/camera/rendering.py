@@ -123,8 +123,26 @@ _CAST_ALL = 0.75
 def check_pose(pose: ArrayLike, name: str = "T_world_cam") -> FloatArray:
     """A rigid 4x4 pose as float64 (a near-rigid one re-orthonormalised), or
     :class:`InputError` naming ``name``: the package's one pose check,
-    :func:`vcnav_perception.camera.poses.rigid_pose`."""
-    return rigid_pose(pose, field=name)[0]
+    :func:`vcnav_perception.camera.poses.rigid_pose`.
+
+    The last few poses checked are remembered by their bytes (a step checks its camera's
+    pose in the renderer, the tracker and the predictive scan): the same pose again gives
+    a copy of the same result without the check's determinants."""
+    t = np.asarray(pose, dtype=np.float64)
+    key = t.tobytes() if t.shape == (4, 4) else None
+    done = _CHECKED_POSES.get(key) if key is not None else None
+    if done is not None:
+        return done.copy()
+    out = rigid_pose(t, field=name)[0]
+    if key is not None:
+        if len(_CHECKED_POSES) >= 8:  # a new camera pose every step: only the last few
+            _CHECKED_POSES.clear()
+        _CHECKED_POSES[key] = out.copy()
+    return out
+
+
+#: :func:`check_pose`'s memory: a pose's float64 bytes -> its checked pose.
+_CHECKED_POSES: dict[bytes, FloatArray] = {}
 
 
 def check_limits(min_range: float, max_range: float) -> tuple[float, float]:
