@@ -649,7 +649,8 @@ def decimate_depth(
     box = np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
     n_near = n_near[box]
     # every sample that is not near set to +inf
-    near_values = np.where(near[(slice(None), *box)], samples[(slice(None), *box)], np.inf)
+    in_box = (slice(None), *box)  # every sample of the box
+    near_values = np.where(near[in_box], samples[in_box], np.inf)
     if len(near_values) == 1:
         z_box = near_values[0].astype(np.float64)
     else:  # sort the four samples (a sorting network), take the median of the near ones
