@@ -412,6 +412,34 @@ def test_tracked_pixels_are_the_obstacles_pixels():
     assert 0 < near.sum() < mine.sum() and not np.any(near & ~mine)
 
 
+def test_tracked_pixels_are_the_per_pixel_test_of_the_whole_image():
+    """Each sphere's window is tested pixel by pixel on the few pixels within its depth span
+    (gathered) or on the whole window when they are most of it: either way the mask is,
+    bit for bit, the test of every pixel of the image against every sphere (a ball filling
+    its window, one mostly behind a nearer box, one past the reach), through the d435 model."""
+    pose = camera_pose([0.0, 0.0, 5.0], [1.0, 0.0, 0.0])
+    balls = [_ball("a", [3.0, 0.6, 5.0], 0.8), _ball("b", [6.0, -1.2, 5.2], 0.6),
+             _ball("c", [9.0, 1.5, 5.0], 0.5)]  # fmt: skip
+    box = trimesh.creation.box(extents=(0.2, 1.4, 1.4)).apply_translation([4.5, -0.9, 5.1])
+    clean = render_depth([b.world_mesh(0.0) for b in balls] + [box], VGA, pose)
+    depth = parse_sensor("d435").apply(clean, VGA, 3)[0]
+    centers = np.array([b.sphere_center(0.0) for b in balls])
+    radii = np.array([b.radius + 0.05 for b in balls])
+    cam = (centers - pose[:3, 3]) @ pose[:3, :3]
+    xs, ys = VGA.pixel_rays[0, :, 0], VGA.pixel_rays[:, 0, 1]
+    for max_depth in (np.inf, 7.0):
+        want = np.zeros(VGA.shape, dtype=bool)
+        for (x, y, zc), r in zip(cam, radii, strict=True):
+            zz = depth.astype(np.float64)
+            with np.errstate(invalid="ignore"):
+                near = (depth <= min(max_depth, zc + r)) & (depth >= zc - r)
+                gap = (xs[None, :] * zz - x) ** 2 + (ys[:, None] * zz - y) ** 2 + (zz - zc) ** 2
+            want |= near & (gap <= r**2)
+        got = tracked_pixels(depth, VGA, pose, centers, radii, max_depth=max_depth)
+        np.testing.assert_array_equal(got, want)
+        assert want.sum() > 1000
+
+
 def test_spheres_measured_are_in_view_and_not_hidden():
     # a ball in the open, one hidden behind a box, one behind the camera, one beyond range
     pose = camera_pose([0.0, 0.0, 5.0], [1.0, 0.0, 0.0])

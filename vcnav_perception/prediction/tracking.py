@@ -1480,15 +1480,26 @@ def tracked_pixels(
         x, y, zc = cam[i]
         with np.errstate(invalid="ignore"):  # within the sphere's depth span: NaN, inf out
             near = (zw <= min(max_depth, zc + r[i])) & (zw >= zc - r[i])
-        dv, du = np.nonzero(near)
-        if dv.size == 0:
+        count = np.count_nonzero(near)
+        if count == 0:
             continue
-        zz = zw[dv, du].astype(np.float64)
-        dx = xs[du + u0] * zz - x
-        dy = ys[dv + v0] * zz - y
-        dz = zz - zc
-        inside = dx * dx + dy * dy + dz * dz <= r[i] ** 2
-        mask[dv[inside] + v0, du[inside] + u0] = True
+        if 4 * count < near.size:  # a few pixels of the window: gathered
+            dv, du = np.nonzero(near)
+            zz = zw[dv, du].astype(np.float64)
+            dx = xs[du + u0] * zz - x
+            dy = ys[dv + v0] * zz - y
+            dz = zz - zc
+            inside = dx * dx + dy * dy + dz * dz <= r[i] ** 2
+            mask[dv[inside] + v0, du[inside] + u0] = True
+            continue
+        # most of it: the same arithmetic on the whole window (no gather and scatter)
+        zz = zw.astype(np.float64)
+        with np.errstate(invalid="ignore"):
+            dx = xs[u0:u1][None, :] * zz - x
+            dy = ys[v0:v1][:, None] * zz - y
+            dz = zz - zc
+            inside = dx * dx + dy * dy + dz * dz <= r[i] ** 2
+        mask[v0:v1, u0:u1] |= near & inside
     return mask
 
 
