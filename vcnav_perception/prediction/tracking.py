@@ -587,21 +587,22 @@ def _block_rays(camera: PinholeCamera, stride: int) -> tuple[FloatArray, FloatAr
 
 def _classify_samples(
     z_full: NDArray[Any], s: int, offsets: tuple[int, ...], cfg: TrackerConfig
-) -> tuple[NDArray[np.int8], NDArray[np.int8], NDArray[np.int8], NDArray[Any]]:
+) -> tuple[NDArray[np.int8], NDArray[np.int8], NDArray[np.int8], NDArray[Any], BoolArray]:
     """The samples of every ``s x s`` block of ``z_full`` (H, W), classified in one pass
     over all of them (a speed-up of the per-sample loop; the same values): the counts of
     near (in range), far (beyond ``max_range``, ``+inf`` included) and unknown samples per
-    block, (h, w) int8 each, and the samples with every sample that is not near set to
-    ``+inf``, (S, h, w) in ``z_full``'s dtype (``S = len(offsets) ** 2``, in the order
-    (row offset, column offset))."""
+    block, (h, w) int8 each, the samples, (S, h, w) in ``z_full``'s dtype (``S =
+    len(offsets) ** 2``, in the order (row offset, column offset)), and which are near,
+    (S, h, w) bool."""
     samples = np.stack([z_full[a::s, b::s] for a in offsets for b in offsets])
     with np.errstate(invalid="ignore"):
         far = samples > cfg.max_range  # +inf included
         near = (samples >= cfg.min_range) & ~far  # NaN: neither
-    n_near = near.sum(axis=0, dtype=np.int8)
-    n_far = far.sum(axis=0, dtype=np.int8)
+    # summed as int8 views of the masks (the same counts; a bool sum cast to int8 costs 3x)
+    n_near = near.view(np.int8).sum(axis=0, dtype=np.int8)
+    n_far = far.view(np.int8).sum(axis=0, dtype=np.int8)
     n_unknown = (len(samples) - n_near - n_far).astype(np.int8)
-    return n_near, n_far, n_unknown, np.where(near, samples, np.inf)
+    return n_near, n_far, n_unknown, samples, near
 
 
 def decimate_depth(
@@ -636,9 +637,22 @@ def decimate_depth(
     if depth.shape != (h * s, w * s):  # a partial last block: its missing samples invalid
         z_full = np.full((h * s, w * s), np.nan, dtype=depth.dtype)
         z_full[: depth.shape[0], : depth.shape[1]] = depth
-    n_near, n_far, n_unknown, near_values = _classify_samples(z_full, s, offsets, cfg)
+    n_near, n_far, n_unknown, samples, near = _classify_samples(z_full, s, offsets, cfg)
+    valid = (n_near >= 1) & (n_near >= n_far)
+    unknown = ~valid & (n_unknown > n_far)
+    z = np.where(unknown, np.nan, np.inf)
+    # the median only where a block can be valid: the near blocks' bounding box (an
+    # obstacle against the sky is a few hundred of the image's blocks)
+    rows, cols = np.flatnonzero(valid.any(axis=1)), np.flatnonzero(valid.any(axis=0))
+    if rows.size == 0:
+        return z, valid, unknown
+    box = np.s_[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+    n_near = n_near[box]
+    # every sample that is not near set to +inf
+    in_box = (slice(None), *box)  # every sample of the box
+    near_values = np.where(near[in_box], samples[in_box], np.inf)
     if len(near_values) == 1:
-        z = near_values[0].astype(np.float64)
+        z_box = near_values[0].astype(np.float64)
     else:  # sort the four samples (a sorting network), take the median of the near ones
         # in the image's own dtype (min and max are exact), the three lowest in float64 after
         a, b, c, d = near_values
@@ -652,10 +666,9 @@ def decimate_depth(
             # two samples farther apart than a depth step straddle an edge: the nearer one
             two = np.where(b - a <= cfg.depth_jump + cfg.depth_jump_ratio * a, 0.5 * (a + b), a)
             four = np.where(c - b <= cfg.depth_jump + cfg.depth_jump_ratio * b, 0.5 * (b + c), b)
-        z = np.select([n_near == 1, n_near == 2, n_near == 3], [a, two, b], four)
-    valid = (n_near >= 1) & (n_near >= n_far)
-    unknown = ~valid & (n_unknown > n_far)
-    z = np.where(valid, z, np.where(unknown, np.nan, np.inf))
+        # by the count of near samples (nested np.where: np.select's values, in less time)
+        z_box = np.where(n_near == 1, a, np.where(n_near == 2, two, np.where(n_near == 3, b, four)))
+    z[box] = np.where(valid[box], z_box, z[box])
     return z, valid, unknown
 
 
@@ -691,16 +704,20 @@ def _detect(
     if len(ids) == 0:
         return _no_detections(time, labels, s, unknown_share)
 
-    keep = crop_labels >= 0
-    # the clustered pixels sorted by cluster once (stable: row-major within a cluster)
-    kr, kc = np.nonzero(keep)
-    order = np.argsort(crop_labels[kr, kc], kind="stable")
-    kr, kc = kr[order], kc[order]
-    lab = crop_labels[kr, kc]
+    # the clustered pixels sorted by cluster once (stable: row-major within a cluster), as
+    # flat indices into the box (``at``) and the whole decimated image (``whole``): 1-D
+    # gathers (np.take) cost less than 2-D fancy indexing
+    flat_labels = crop_labels.reshape(-1)
+    at = np.flatnonzero(flat_labels >= 0)
+    at = at[np.argsort(flat_labels[at], kind="stable")]
+    kr, kc = np.divmod(at, c1 - c0)
+    whole = (kr + r0) * w + (kc + c0)
+    lab = flat_labels[at]
     n = len(ids)
     groups = _Groups(lab, n)
-    p = rays[kr, kc] * z[kr, kc][:, None]  # camera-frame points (P, 3)
-    unit = block_units[box][kr, kc]
+    # camera-frame points (P, 3)
+    p = np.take(block_rays.reshape(-1, 3), whole, axis=0) * zd.reshape(-1)[whole][:, None]
+    unit = np.take(block_units.reshape(-1, 3), whole, axis=0)
     m = groups.sum(unit)
     m /= np.linalg.norm(m, axis=1, keepdims=True)
     # re-centre the axis on the middle of the cluster's extent in the tangent plane at m
@@ -747,14 +764,14 @@ def _detect(
     border[:, 0] |= c0 == 0
     border[:, -1] |= c1 == w
     flags = _truncation(z, crop_labels, unknown, border, cfg)
-    cut, beside_unknown, outline = (x[kr, kc] for x in flags)
+    cut, beside_unknown, outline = (x.reshape(-1)[at] for x in flags)
     # unknown pixels cut a cluster when they line a large part of its outline (a view
     # into a hole, a blank band); the odd dropout pixel or a shadow's sliver does not
     holes = groups.sum(beside_unknown.astype(np.float64))
     truncated = (groups.max(cut.astype(np.int8)) > 0) | (
         holes > cfg.unknown_outline_share * groups.sum(outline.astype(np.float64))
     )
-    at_border = groups.max(border[kr, kc].astype(np.int8)) > 0
+    at_border = groups.max(border.reshape(-1)[at].astype(np.int8)) > 0
     return Detections(
         time=time,
         centers=centers_cam @ pose[:3, :3].T + pose[:3, 3],
@@ -1463,15 +1480,26 @@ def tracked_pixels(
         x, y, zc = cam[i]
         with np.errstate(invalid="ignore"):  # within the sphere's depth span: NaN, inf out
             near = (zw <= min(max_depth, zc + r[i])) & (zw >= zc - r[i])
-        dv, du = np.nonzero(near)
-        if dv.size == 0:
+        count = np.count_nonzero(near)
+        if count == 0:
             continue
-        zz = zw[dv, du].astype(np.float64)
-        dx = xs[du + u0] * zz - x
-        dy = ys[dv + v0] * zz - y
-        dz = zz - zc
-        inside = dx * dx + dy * dy + dz * dz <= r[i] ** 2
-        mask[dv[inside] + v0, du[inside] + u0] = True
+        if 4 * count < near.size:  # a few pixels of the window: gathered
+            dv, du = np.nonzero(near)
+            zz = zw[dv, du].astype(np.float64)
+            dx = xs[du + u0] * zz - x
+            dy = ys[dv + v0] * zz - y
+            dz = zz - zc
+            inside = dx * dx + dy * dy + dz * dz <= r[i] ** 2
+            mask[dv[inside] + v0, du[inside] + u0] = True
+            continue
+        # most of it: the same arithmetic on the whole window (no gather and scatter)
+        zz = zw.astype(np.float64)
+        with np.errstate(invalid="ignore"):
+            dx = xs[u0:u1][None, :] * zz - x
+            dy = ys[v0:v1][:, None] * zz - y
+            dz = zz - zc
+            inside = dx * dx + dy * dy + dz * dz <= r[i] ** 2
+        mask[v0:v1, u0:u1] |= near & inside
     return mask
 
 
