@@ -1,5 +1,6 @@
 """The executor's task iterators: a task that waits for results in flight (``NOT_YET``) is
-sent once they are in, on one process and on a pool, with indices over the real tasks."""
+sent once they are in, on one process and on a pool, with indices over the real tasks; the side
+process beside a serial run."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import operator
 
 import pytest
 
-from vcnav_perception._shared.executor import NOT_YET, run_tasks
+from vcnav_perception._shared.executor import NOT_YET, SideProcess, run_tasks, spare_core
 
 
 def _waiting_tasks(results: dict[int, int]):
@@ -44,3 +45,47 @@ def test_a_task_iterator_that_waits_on_nothing_is_an_error():
 
 def _product(pair: tuple[int, int]) -> int:
     return operator.mul(*pair)
+
+
+def _pid_after(pair: tuple[float, int]) -> tuple[int, int]:
+    """Sleep ``pair[0]`` s; the task's number and the process that ran it."""
+    import os
+    import time
+
+    time.sleep(pair[0])
+    return pair[1], os.getpid()
+
+
+def _fails(message: str) -> None:
+    raise ValueError(message)
+
+
+def test_a_side_process_runs_tasks_elsewhere_and_returns_them_in_the_order_sent():
+    import os
+
+    with SideProcess(_pid_after) as side:
+        assert side.pending == 0 and list(side.finished()) == []  # nothing sent, no process
+        side.send("slow", (0.3, 0))
+        side.send("fast", (0.0, 1))
+        assert list(side.finished()) == []  # the first is not done yet: nothing jumps it
+        out = list(side.drain())
+    assert [key for key, _, _ in out] == ["slow", "fast"]
+    assert [value[0] for _, value, _ in out] == [0, 1]
+    pids = {value[1] for _, value, _ in out}
+    assert len(pids) == 1 and os.getpid() not in pids  # one process, not this one
+    assert all(error is None for _, _, error in out) and side.pending == 0
+
+
+def test_a_side_tasks_exception_is_raised_where_its_result_is_taken():
+    with pytest.raises(ValueError, match="no figure"), SideProcess(_fails) as side:
+        side.send("x", "no figure")
+        list(side.drain())
+
+
+def test_spare_core_follows_the_affinity(monkeypatch):
+    import os
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda _: {0}, raising=False)
+    assert spare_core() is False
+    monkeypatch.setattr(os, "sched_getaffinity", lambda _: {0, 1}, raising=False)
+    assert spare_core() is True

@@ -1,5 +1,6 @@
 """Comparison runs: each scenario's figures are drawn as soon as its own flights are in, not
-after every flight of the run."""
+after every flight of the run; in a serial run, in a process of their own beside the flights,
+the same files as drawn in the run's own process."""
 
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ def test_a_scenarios_figures_are_drawn_once_its_flights_are_in(tmp_path, capsys,
 
     monkeypatch.setattr(compare, "_fly", flying)
     monkeypatch.setattr(compare, "_plot", plotting)
+    monkeypatch.setattr(compare, "_draw_beside", lambda workers, backend: False)  # here
     out = tmp_path / "cmp"
     code = main(["compare", "fig08_single", "fig09_moving", "--planners", "vcone,wsg",
                  "--perception", "spheres", "--no-run-plots", "--out", str(out), "-q"])  # fmt: skip
@@ -40,3 +42,39 @@ def test_a_scenarios_figures_are_drawn_once_its_flights_are_in(tmp_path, capsys,
                  "--perception", "spheres", "--no-run-plots", "--out", str(out), "-q",
                  "--resume"])  # fmt: skip
     assert code == 0 and calls == []
+
+
+@pytest.mark.slow
+def test_a_serial_runs_figures_drawn_beside_it_are_the_same_files(tmp_path, capsys, monkeypatch):
+    """Figures drawn by the side process are byte-identical to those drawn in the run's own
+    process, recorded in the ledger as those are (a resume draws nothing again), and the run's
+    own process draws none of them."""
+    args = ["compare", "fig08_single", "fig09_moving", "--planners", "vcone,wsg", "--perception",
+            "spheres", "--no-run-plots", "-q"]  # fmt: skip
+    here = tmp_path / "here"
+    monkeypatch.setattr(compare, "_draw_beside", lambda workers, backend: False)
+    assert main([*args, "--out", str(here)]) == 0, capsys.readouterr().err
+    monkeypatch.undo()
+    assert compare._draw_beside(1, "pool")  # this machine has a core to spare
+    kinds: list[str] = []
+    task = compare._task
+    monkeypatch.setattr(compare, "_task", lambda t: kinds.append(t[0]) or task(t))
+    sent: list[str] = []
+
+    class Recording(compare.SideProcess):
+        def send(self, key, job):
+            sent.append(key[0])
+            super().send(key, job)
+
+    monkeypatch.setattr(compare, "SideProcess", Recording)
+    beside = tmp_path / "beside"
+    assert main([*args, "--out", str(beside)]) == 0, capsys.readouterr().err
+    assert kinds == ["fly"] * 4  # this process flew and drew nothing
+    assert sent == ["fig08-single", "fig09-moving"]  # each sent once its flights were in
+    pngs = sorted(p.name for p in here.glob("*.png"))
+    assert len(pngs) == 4 and pngs == sorted(p.name for p in beside.glob("*.png"))
+    for name in pngs:
+        assert (here / name).read_bytes() == (beside / name).read_bytes(), name
+    stamps = {p: p.stat().st_mtime_ns for p in beside.glob("*.png")}
+    assert main([*args, "--out", str(beside), "--resume"]) == 0
+    assert {p: p.stat().st_mtime_ns for p in beside.glob("*.png")} == stamps

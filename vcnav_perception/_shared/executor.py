@@ -22,6 +22,11 @@ A task iterator may yield :data:`NOT_YET` when its next task depends on results 
 flight (a scenario's figures wait for its flights): nothing is sent for it, and the iterator is
 drawn from again after the next result comes in. Indices count the real tasks only.
 
+Beside a serial run: :class:`SideProcess` runs tasks of another kind (a comparison's figures)
+in one process of its own while this process runs the serial tasks (the flights), on a
+second core when the machine has one (:func:`spare_core`); same results as drawing them
+in this process, in the same order of sending.
+
 Workers die with their run: each pool worker watches the run's own process in a thread
 (gone, or a zombie: the worker ends itself within :data:`WATCH_INTERVAL_S`) and asks Linux to
 kill it when its parent process ends (``prctl(PR_SET_PDEATHSIG, SIGKILL)``: the run itself
@@ -62,10 +67,12 @@ from .errors import InputError, one_of
 __all__ = [
     "BACKENDS",
     "NOT_YET",
+    "SideProcess",
     "Threads",
     "apply_threads",
     "limited_threads",
     "run_tasks",
+    "spare_core",
     "thread_limits",
 ]
 
@@ -323,6 +330,78 @@ def _fill(
         if item is None:
             return
         pending[pool.submit(_call, fn, item[1], threads)] = item[0]
+
+
+def spare_core() -> bool:
+    """Whether this process may run on more than one core (its CPU affinity, else the
+    machine's count): a :class:`SideProcess` then works beside it instead of taking turns."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - no affinity call (macOS)
+        cores = os.cpu_count() or 1
+    return cores > 1
+
+
+class SideProcess:
+    """``fn(task)`` in one worker process of its own, beside the tasks this process runs.
+
+    A serial run sends it the tasks that nothing of the run waits for (a comparison's figures
+    while the next flights fly): :meth:`send` returns at once; :meth:`finished` yields the
+    tasks done so far, :meth:`drain` waits for the rest; both as ``(key, result, error)`` in
+    the order the tasks were sent, like :func:`run_tasks` (``error``: the process died; an
+    exception ``fn`` raised is raised again here). The worker is a pool worker
+    (:func:`die_with_run`, ``forkserver``), limited to one BLAS and one Open3D thread so that it
+    does not take the run's core. Use it as a context manager: leaving it waits for nothing
+    still queued when the run failed (those tasks are cancelled) and for everything else.
+    """
+
+    def __init__(self, fn: Callable[[Any], Any], threads: Threads | None = None) -> None:
+        self._fn = fn
+        self._threads = (threads or Threads()).for_workers(2)
+        self._pool: ProcessPoolExecutor | None = None
+        self._pending: list[tuple[Any, Future[Any]]] = []
+
+    def send(self, key: Any, task: Any) -> None:
+        """Queue ``fn(task)``; ``key`` comes back with its result."""
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(
+                max_workers=1,
+                mp_context=_context(self._fn),
+                initializer=die_with_run,
+                initargs=(os.getpid(),),
+            )
+        self._pending.append((key, self._pool.submit(_call, self._fn, task, self._threads)))
+
+    @property
+    def pending(self) -> int:
+        """Tasks sent whose results have not been taken yet."""
+        return len(self._pending)
+
+    def finished(self) -> Iterator[tuple[Any, Any, str | None]]:
+        """The results ready now (without waiting), oldest first, up to the first not ready."""
+        while self._pending and self._pending[0][1].done():
+            yield self._take()
+
+    def drain(self) -> Iterator[tuple[Any, Any, str | None]]:
+        """Every result still to come, waiting for each in turn."""
+        while self._pending:
+            yield self._take()
+
+    def _take(self) -> tuple[Any, Any, str | None]:
+        key, future = self._pending.pop(0)
+        try:
+            return key, future.result(), None
+        except BrokenProcessPool:
+            return key, None, "the side process died (BrokenProcessPool)"
+
+    def __enter__(self) -> SideProcess:
+        return self
+
+    def __exit__(self, kind: object, *_: object) -> None:
+        if self._pool is not None:
+            failed = kind is not None
+            self._pool.shutdown(wait=not failed, cancel_futures=failed)
+            self._pool = None
 
 
 def _ray() -> Any:

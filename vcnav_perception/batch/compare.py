@@ -7,8 +7,11 @@ figures ``OUT/<scenario>_top_view.png`` and ``OUT/<scenario>_clearance.png``; ov
 interrupted comparison keeps what it finished; ``OUT/runs.jsonl`` records every finished run
 by the key of its inputs, so ``resume`` flies only the rest
 (:class:`~vcnav_perception.batch.resume.Ledger`). A scenario's overlay figures are a task of
-their own, sent to the executor as soon as that scenario's last flight is in
-(:data:`~vcnav_perception._shared.executor.NOT_YET` holds them back until then).
+their own, sent as soon as that scenario's last flight is in: on several workers to the
+executor (:data:`~vcnav_perception._shared.executor.NOT_YET` holds them back until then); in a
+serial run to a process of their own beside the flights
+(:class:`~vcnav_perception._shared.executor.SideProcess`, when the machine has a second core),
+so the next scenario flies while they are drawn.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from ..output.report import TABLE_COLUMNS, format_table, table_rows
 from ..planners.base import Planner
 from ..scenario import Scenario
 from ..simulation import SimulationResult, simulate
-from .executor import NOT_YET, Threads, run_tasks
+from .executor import NOT_YET, SideProcess, Threads, run_tasks, spare_core
 from .resume import Ledger, folder_lock, run_key, scenario_fingerprint
 
 __all__ = ["check_unique_names", "comparison_key", "run_comparison", "run_one", "write_tables"]
@@ -161,6 +164,12 @@ def _name(planner: str | Planner) -> str:
     return planner if isinstance(planner, str) else planner.name
 
 
+def _draw_beside(workers: int, backend: str) -> bool:
+    """Whether a scenario's figures go to a :class:`SideProcess` (a serial run on a machine
+    with a core to spare), else to the executor with the flights."""
+    return workers == 1 and backend == "pool" and spare_core()
+
+
 def _task(task: tuple[str, Any]) -> Any:
     """A comparison's task in a worker: ``("fly", _Run)`` or ``("plot", job)``."""
     kind, what = task
@@ -198,8 +207,12 @@ def _run_all(
     sent: list[tuple[str, Any]] = []  # the tasks in the order run_tasks indexes them
     plots_shown: dict[int, tuple[str, list[str]]] = {}  # task index: scenario, run keys
     flight_of: dict[int, int] = {}  # task index: index in runs
+    beside = _draw_beside(workers, backend)
+    drawer = SideProcess(_plot, threads)  # a process of its own once sent a task
 
-    def figure_job(name: str) -> tuple[list[SimulationResult], Path, str] | None:
+    def figure_job(name: str) -> tuple[tuple[list[SimulationResult], Path, str], list[str]] | None:
+        """The figure task of scenario ``name`` and the keys of the runs it shows (``None``:
+        the figures there already show exactly these runs)."""
         mine = runs_of[name]
         pngs = [out / f"{name}_top_view.png", out / f"{name}_clearance.png"]
         drawn = sorted(keys[i] for i in mine)
@@ -210,8 +223,13 @@ def _run_all(
         ):
             return None
         overlay = [results[i] or _read_back(runs[i], summaries[i]) for i in mine]
-        plots_shown[len(sent)] = (name, drawn)
-        return ([r for r in overlay if r is not None], out, name)
+        return ([r for r in overlay if r is not None], out, name), drawn
+
+    def figures_in(name: str, drawn: list[str], files: Any, error: str | None) -> None:
+        if error is not None:
+            raise RuntimeError(f"{name}: comparison figures: {error}")
+        ledger.own(files)
+        ledger.drew(name, drawn)
 
     def tasks() -> Iterator[Any]:
         waiting = list(names)
@@ -220,10 +238,16 @@ def _run_all(
             ready = [n for n in waiting if all(summaries[i] is not None for i in runs_of[n])]
             for name in ready:
                 waiting.remove(name)
-                job = figure_job(name)
-                if job is not None:
-                    sent.append(("plot", job))
-                    yield sent[-1]
+                made = figure_job(name)
+                if made is None:
+                    continue
+                job, drawn = made
+                if beside:  # drawn while the next flights fly
+                    drawer.send((name, drawn), job)
+                    continue
+                plots_shown[len(sent)] = (name, drawn)
+                sent.append(("plot", job))
+                yield sent[-1]
             i = next(queue, None)
             if i is not None:
                 flight_of[len(sent)] = i
@@ -238,36 +262,37 @@ def _run_all(
     flown = 0
     execution = run_tasks(_task, tasks(), workers=workers, backend=backend, address=address,
                           threads=threads)  # fmt: skip
-    for j, value, error in execution:
-        if sent[j][0] == "plot":
-            name, drawn = plots_shown[j]
+    with drawer:
+        for j, value, error in execution:
+            if sent[j][0] == "plot":
+                figures_in(*plots_shown[j], value, error)
+                continue
+            i = flight_of[j]
+            run = runs[i]
             if error is not None:
-                raise RuntimeError(f"{name}: comparison figures: {error}")
-            ledger.own(value)
-            ledger.drew(name, drawn)
-            continue
-        i = flight_of[j]
-        run = runs[i]
-        if error is not None:
-            raise RuntimeError(f"{run.scenario.name} [{_name(run.planner)}]: {error}")
-        summary, trajectory, events, files = value
-        result = SimulationResult(summary, trajectory, run.scenario, events)
-        summaries[i], results[i] = summary, result
-        ledger.record(keys[i], files, summary=summary)
-        fresh.add(run.scenario.name)
-        flown += 1
-        if progress:
-            print(
-                f"[{flown}/{len(todo)}] {summary['scenario']} {summary['planner']}: "
-                f"{summary['outcome']} ({time.perf_counter() - started:.1f} s)",
-                file=sys.stderr,
-                flush=True,
-            )
-        done = [s for s in summaries if s is not None]
-        write_tables(done, out, title)
-        ledger.own([out / "comparison.md", out / "comparison.csv"])
-        if on_result is not None:
-            on_result(result)
+                raise RuntimeError(f"{run.scenario.name} [{_name(run.planner)}]: {error}")
+            summary, trajectory, events, files = value
+            result = SimulationResult(summary, trajectory, run.scenario, events)
+            summaries[i], results[i] = summary, result
+            ledger.record(keys[i], files, summary=summary)
+            fresh.add(run.scenario.name)
+            flown += 1
+            if progress:
+                print(
+                    f"[{flown}/{len(todo)}] {summary['scenario']} {summary['planner']}: "
+                    f"{summary['outcome']} ({time.perf_counter() - started:.1f} s)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            done = [s for s in summaries if s is not None]
+            write_tables(done, out, title)
+            ledger.own([out / "comparison.md", out / "comparison.csv"])
+            if on_result is not None:
+                on_result(result)
+            for (name, drawn), pngs, failed in drawer.finished():  # drawn meanwhile
+                figures_in(name, drawn, pngs, failed)
+        for (name, drawn), pngs, failed in drawer.drain():  # the last scenario's
+            figures_in(name, drawn, pngs, failed)
     done = [s for s in summaries if s is not None]
     write_tables(done, out, title)
     ledger.own([out / "comparison.md", out / "comparison.csv"])

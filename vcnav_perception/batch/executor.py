@@ -7,12 +7,14 @@ from .._shared.executor import (
     CLUSTER_TIMEOUT_S,
     NOT_YET,
     WATCH_INTERVAL_S,
+    SideProcess,
     Threads,
     apply_threads,
     check_cluster_address,
     die_with_run,
     limited_threads,
     run_tasks,
+    spare_core,
     thread_limits,
 )
 
@@ -21,11 +23,13 @@ __all__ = [
     "CLUSTER_TIMEOUT_S",
     "NOT_YET",
     "WATCH_INTERVAL_S",
+    "SideProcess",
     "Threads",
     "apply_threads",
     "check_cluster_address",
     "die_with_run",
     "limited_threads",
     "run_tasks",
+    "spare_core",
     "thread_limits",
 ]
