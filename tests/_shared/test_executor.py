@@ -89,3 +89,13 @@ def test_spare_core_follows_the_affinity(monkeypatch):
     assert spare_core() is False
     monkeypatch.setattr(os, "sched_getaffinity", lambda _: {0, 1}, raising=False)
     assert spare_core() is True
+
+
+def test_a_side_task_that_cannot_be_pickled_runs_here():
+    import os
+
+    with SideProcess(_pid_after) as side:
+        side.send("local", (0.0, lambda: None))  # a lambda: no pickle, so no other process
+        (key, value, error), *rest = list(side.drain())
+    assert (key, error, rest) == ("local", None, [])
+    assert value[1] == os.getpid()

@@ -51,6 +51,7 @@ from __future__ import annotations
 import ctypes
 import multiprocessing
 import os
+import pickle
 import signal
 import sys
 import threading
@@ -237,6 +238,11 @@ def _call(fn: Callable[[Any], Any], task: Any, threads: Threads) -> Any:
     return fn(task)
 
 
+def _call_pickled(fn: Callable[[Any], Any], data: bytes, threads: Threads) -> Any:
+    """:func:`_call` of a task pickled by its sender (:meth:`SideProcess.send`)."""
+    return _call(fn, pickle.loads(data), threads)
+
+
 def _context(fn: Callable[[Any], Any]) -> Any:
     """``forkserver`` (its server imports ``fn``'s module once; workers fork from it) where
     the platform has it, else ``spawn``."""
@@ -362,7 +368,18 @@ class SideProcess:
         self._pending: list[tuple[Any, Future[Any]]] = []
 
     def send(self, key: Any, task: Any) -> None:
-        """Queue ``fn(task)``; ``key`` comes back with its result."""
+        """Queue ``fn(task)``; ``key`` comes back with its result. A task that cannot be
+        pickled (objects made in Python: a lambda in a scenario) runs here and now instead."""
+        try:
+            data = pickle.dumps(task, protocol=pickle.HIGHEST_PROTOCOL)
+        except (pickle.PicklingError, AttributeError, TypeError):
+            done: Future[Any] = Future()
+            try:
+                done.set_result(self._fn(task))
+            except Exception as exc:  # raised again where its result is taken, as the pool's
+                done.set_exception(exc)
+            self._pending.append((key, done))
+            return
         if self._pool is None:
             self._pool = ProcessPoolExecutor(
                 max_workers=1,
@@ -370,7 +387,8 @@ class SideProcess:
                 initializer=die_with_run,
                 initargs=(os.getpid(),),
             )
-        self._pending.append((key, self._pool.submit(_call, self._fn, task, self._threads)))
+        future = self._pool.submit(_call_pickled, self._fn, data, self._threads)
+        self._pending.append((key, future))
 
     @property
     def pending(self) -> int:

@@ -130,7 +130,10 @@ def run_comparison(
     inputs
     match a recorded one is not flown again; without, what an earlier run into ``OUT`` wrote
     is deleted first. ``run_plots``: each run's own figures; ``figures``: each scenario's
-    comparison figures (with neither, matplotlib is never imported).
+    comparison figures (with neither, matplotlib is never imported), drawn as soon as its
+    flights are in: a task on the executor with several workers, else in a
+    :class:`~vcnav_perception._shared.executor.SideProcess` while the next flights fly (on one
+    core, in this process).
     """
     check_unique_names(scenarios)
     folder = out_dir if isinstance(out_dir, OutputFolder) else OutputFolder(out_dir, field="out")
