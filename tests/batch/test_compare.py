@@ -78,3 +78,36 @@ def test_a_serial_runs_figures_drawn_beside_it_are_the_same_files(tmp_path, caps
     stamps = {p: p.stat().st_mtime_ns for p in beside.glob("*.png")}
     assert main([*args, "--out", str(beside), "--resume"]) == 0
     assert {p: p.stat().st_mtime_ns for p in beside.glob("*.png")} == stamps
+
+
+def test_figures_go_beside_only_from_programs_a_worker_may_import_again(tmp_path, monkeypatch):
+    """A worker imports the program's ``__main__`` again: a script of one's own (maybe with no
+    ``__main__`` guard) keeps its figures in its own process."""
+    import sys
+    import sysconfig
+    import types
+    from pathlib import Path
+
+    def program(path, name=None):
+        main = types.ModuleType("__main__")
+        if path is not None:
+            main.__file__ = str(path)
+        main.__spec__ = None if name is None else types.SimpleNamespace(name=name)
+        return main
+
+    scripts = Path(sysconfig.get_path("scripts"))
+    cases = [
+        (program(None), True),  # an interactive session, a notebook
+        (program(tmp_path / "__main__.py", "vcnav_perception.cli.__main__"), True),  # -m pkg
+        (program(scripts / "vcnav"), True),  # an installed console script
+        (program(tmp_path / "mine.py"), False),  # a script of one's own
+        (program(tmp_path / "mine.py", "mine"), False),  # python -m mine
+    ]
+    for module, guarded in cases:
+        monkeypatch.setitem(sys.modules, "__main__", module)
+        assert compare._main_is_guarded() is guarded, module
+    monkeypatch.setattr(compare, "spare_core", lambda: True)
+    assert compare._draw_beside(1, "pool") is False  # the last case: a script of one's own
+    monkeypatch.setitem(sys.modules, "__main__", cases[0][0])
+    assert compare._draw_beside(1, "pool") is True
+    assert compare._draw_beside(2, "pool") is False and compare._draw_beside(1, "ray") is False

@@ -169,8 +169,27 @@ def _name(planner: str | Planner) -> str:
 
 def _draw_beside(workers: int, backend: str) -> bool:
     """Whether a scenario's figures go to a :class:`SideProcess` (a serial run on a machine
-    with a core to spare), else to the executor with the flights."""
-    return workers == 1 and backend == "pool" and spare_core()
+    with a core to spare, from a program a worker may import again: :func:`_main_is_guarded`),
+    else to the executor with the flights."""
+    return workers == 1 and backend == "pool" and spare_core() and _main_is_guarded()
+
+
+def _main_is_guarded() -> bool:
+    """Whether a worker process may import this program's ``__main__`` again without running
+    it (a new process imports it, as Python's multiprocessing does): no file (an interactive
+    session, a notebook), a package's ``__main__`` (``python -m vcnav_perception.cli``,
+    ``python -m pytest``: multiprocessing skips those) or an installed console script
+    (``vcnav``: guarded by its generator). A script of one's own may lack the
+    ``if __name__ == "__main__":`` guard, so its serial comparisons draw in its own process,
+    as they did before the side process."""
+    import sysconfig
+
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    name = getattr(getattr(main, "__spec__", None), "name", None) or ""
+    if path is None or name == "__main__" or name.endswith(".__main__"):
+        return True
+    return not name and Path(path).resolve().parent == Path(sysconfig.get_path("scripts")).resolve()
 
 
 def _task(task: tuple[str, Any]) -> Any:
