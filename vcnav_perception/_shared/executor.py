@@ -22,6 +22,11 @@ A task iterator may yield :data:`NOT_YET` when its next task depends on results 
 flight (a scenario's figures wait for its flights): nothing is sent for it, and the iterator is
 drawn from again after the next result comes in. Indices count the real tasks only.
 
+Beside a serial run: :class:`SideProcess` runs tasks of another kind (a comparison's figures)
+in one process of its own while this process runs the serial tasks (the flights), on a
+second core when the machine has one (:func:`spare_core`); same results as drawing them
+in this process, in the same order of sending.
+
 Workers die with their run: each pool worker watches the run's own process in a thread
 (gone, or a zombie: the worker ends itself within :data:`WATCH_INTERVAL_S`) and asks Linux to
 kill it when its parent process ends (``prctl(PR_SET_PDEATHSIG, SIGKILL)``: the run itself
@@ -46,6 +51,7 @@ from __future__ import annotations
 import ctypes
 import multiprocessing
 import os
+import pickle
 import signal
 import sys
 import threading
@@ -62,10 +68,12 @@ from .errors import InputError, one_of
 __all__ = [
     "BACKENDS",
     "NOT_YET",
+    "SideProcess",
     "Threads",
     "apply_threads",
     "limited_threads",
     "run_tasks",
+    "spare_core",
     "thread_limits",
 ]
 
@@ -230,6 +238,11 @@ def _call(fn: Callable[[Any], Any], task: Any, threads: Threads) -> Any:
     return fn(task)
 
 
+def _call_pickled(fn: Callable[[Any], Any], data: bytes, threads: Threads) -> Any:
+    """:func:`_call` of a task pickled by its sender (:meth:`SideProcess.send`)."""
+    return _call(fn, pickle.loads(data), threads)
+
+
 def _context(fn: Callable[[Any], Any]) -> Any:
     """``forkserver`` (its server imports ``fn``'s module once; workers fork from it) where
     the platform has it, else ``spawn``."""
@@ -323,6 +336,90 @@ def _fill(
         if item is None:
             return
         pending[pool.submit(_call, fn, item[1], threads)] = item[0]
+
+
+def spare_core() -> bool:
+    """Whether this process may run on more than one core (its CPU affinity, else the
+    machine's count): a :class:`SideProcess` then works beside it instead of taking turns."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - no affinity call (macOS)
+        cores = os.cpu_count() or 1
+    return cores > 1
+
+
+class SideProcess:
+    """``fn(task)`` in one worker process of its own, beside the tasks this process runs.
+
+    A serial run sends it the tasks that nothing of the run waits for (a comparison's figures
+    while the next flights fly): :meth:`send` returns at once; :meth:`finished` yields the
+    tasks done so far, :meth:`drain` waits for the rest; both as ``(key, result, error)`` in
+    the order the tasks were sent, like :func:`run_tasks` (``error``: the process died; an
+    exception ``fn`` raised is raised again here). The worker is a pool worker
+    (:func:`die_with_run`, ``forkserver``), limited to one BLAS and one Open3D thread so that it
+    does not take the run's core. Use it as a context manager: leaving it waits for nothing
+    still queued when the run failed (those tasks are cancelled) and for everything else.
+    """
+
+    def __init__(self, fn: Callable[[Any], Any], threads: Threads | None = None) -> None:
+        self._fn = fn
+        self._threads = (threads or Threads()).for_workers(2)
+        self._pool: ProcessPoolExecutor | None = None
+        self._pending: list[tuple[Any, Future[Any]]] = []
+
+    def send(self, key: Any, task: Any) -> None:
+        """Queue ``fn(task)``; ``key`` comes back with its result. A task that cannot be
+        pickled (objects made in Python: a lambda in a scenario) runs here and now instead."""
+        try:
+            data = pickle.dumps(task, protocol=pickle.HIGHEST_PROTOCOL)
+        except (pickle.PicklingError, AttributeError, TypeError):
+            done: Future[Any] = Future()
+            try:
+                done.set_result(self._fn(task))
+            except Exception as exc:  # raised again where its result is taken, as the pool's
+                done.set_exception(exc)
+            self._pending.append((key, done))
+            return
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(
+                max_workers=1,
+                mp_context=_context(self._fn),
+                initializer=die_with_run,
+                initargs=(os.getpid(),),
+            )
+        future = self._pool.submit(_call_pickled, self._fn, data, self._threads)
+        self._pending.append((key, future))
+
+    @property
+    def pending(self) -> int:
+        """Tasks sent whose results have not been taken yet."""
+        return len(self._pending)
+
+    def finished(self) -> Iterator[tuple[Any, Any, str | None]]:
+        """The results ready now (without waiting), oldest first, up to the first not ready."""
+        while self._pending and self._pending[0][1].done():
+            yield self._take()
+
+    def drain(self) -> Iterator[tuple[Any, Any, str | None]]:
+        """Every result still to come, waiting for each in turn."""
+        while self._pending:
+            yield self._take()
+
+    def _take(self) -> tuple[Any, Any, str | None]:
+        key, future = self._pending.pop(0)
+        try:
+            return key, future.result(), None
+        except BrokenProcessPool:
+            return key, None, "the side process died (BrokenProcessPool)"
+
+    def __enter__(self) -> SideProcess:
+        return self
+
+    def __exit__(self, kind: object, *_: object) -> None:
+        if self._pool is not None:
+            failed = kind is not None
+            self._pool.shutdown(wait=not failed, cancel_futures=failed)
+            self._pool = None
 
 
 def _ray() -> Any:
