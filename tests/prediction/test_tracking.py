@@ -13,8 +13,10 @@ import pytest
 import trimesh
 from helpers import tracks_snapshot
 from scipy.linalg import solve_discrete_are
+from scipy.spatial.transform import Rotation
 
 from vcnav_perception._shared.errors import InputError
+from vcnav_perception._shared.resources import resolve
 from vcnav_perception.camera.frames import DepthFrame
 from vcnav_perception.camera.pinhole import PinholeCamera, camera_pose
 from vcnav_perception.camera.rendering import DepthRenderer, render_depth
@@ -35,12 +37,14 @@ from vcnav_perception.prediction.tracking import (
 )
 from vcnav_perception.vision.cones import VisionCones, cone_frame
 from vcnav_perception.world.obstacles import (
+    PRIMITIVES,
     ConstantVelocity,
     Obstacle,
     ObstacleSet,
     Oscillation,
     Static,
     body_mesh,
+    load_mesh,
     make_primitive,
 )
 
@@ -144,9 +148,10 @@ def test_velocity_converges_within_the_filters_own_bound_derived_from_the_noise(
     so the filter's model is conservative; (2) its covariance converges to the steady state
     of the discrete Riccati equation for that model (computed independently by scipy);
     (3) from then on every velocity estimate is within 3 steady-state sigmas per axis.
-    The range term of the measurement noise is off here: the Riccati solution is for one
-    constant measurement variance (the ball's range changes during the flight)."""
-    config = TrackerConfig(max_speed=None, measurement_std_per_m2=0.0)
+    The range and shape terms of the measurement noise are off here: the Riccati solution
+    is for one constant measurement variance (the ball's range changes during the flight,
+    and the shape term follows each view's noisy points)."""
+    config = TrackerConfig(max_speed=None, measurement_std_per_m2=0.0, elongation_std=0.0)
     velocity = np.array([0.0, -0.4, 0.05])
     ball = _ball("o", [6.0, 1.6, 5.0], 0.6, velocity)
     obstacles = ObstacleSet([ball])
@@ -219,6 +224,71 @@ def test_the_filters_sigmas_are_consistent_with_its_errors_through_d435(noise):
     consistent = 0.4 <= shares[0] <= 0.9 and shares[1] >= 0.8
     consistent &= 0.4 <= shares[2] <= 0.9 and 0.8 <= shares[3] <= 0.99
     assert consistent == (noise == "current"), shares
+
+
+#: The generator's shapes (``vcnav generate --shapes``): primitives and built-in meshes.
+SHAPES = ("sphere", "box", "cylinder", "capsule", "rock.obj", "l_block.glb", "ring.ply",
+          "pillar.stl")  # fmt: skip
+#: Shapes of the quick lane: the holed ring (issue 20's held-out collision) and the sphere.
+QUICK_SHAPES = ("sphere", "ring.ply")
+
+
+def _shape_errors(config, shape, sensor, seed):
+    """One obstacle of ``shape`` (a random orientation and size, 0.8-1.8 m across)
+    crossing 0.25-0.5 m/s sideways 8-10 m ahead of a camera that flies toward it at
+    0.6 m/s (within the ``d435`` model's 10 m); per-axis position errors of its reported
+    track nearest to it over their 1-sigma, on the frames that saw it."""
+    rng = np.random.default_rng(seed)
+    mesh = make_primitive(shape) if shape in PRIMITIVES else load_mesh(resolve("mesh", shape))
+    rotation = Rotation.random(random_state=seed).as_matrix()
+    side = rng.choice([-1.0, 1.0])
+    start = np.array([rng.uniform(8.0, 10.0), 3.0 * side, 5.0 + rng.uniform(-0.5, 0.5)])
+    velocity = np.array([rng.uniform(-0.1, 0.1), -side * rng.uniform(0.25, 0.5), 0.0])
+    size = rng.uniform(0.8, 1.8) / np.max(mesh.extents)
+    body = Obstacle("o", body_mesh(mesh, size), ConstantVelocity(start, velocity), rotation)
+    renderer = DepthRenderer(ObstacleSet([body]), VGA)
+    noise = parse_sensor(sensor) if sensor != "none" else None
+    tracker = Tracker(config)
+    z = []
+    for k in range(80):
+        t = DT * k
+        pose = camera_pose([0.6 * t, 0.0, 5.0], [1.0, 0.0, 0.0])
+        depth, camera = renderer.render(pose, t), VGA
+        if noise is not None:
+            depth, camera = noise.apply(depth, VGA, rng)
+        tracks = tracker.update(DepthFrame(depth, camera, pose, t))
+        rep = np.flatnonzero(tracks.reported & tracks.seen)
+        gap = np.linalg.norm(tracks.positions[rep] - body.sphere_center(t), axis=1)
+        if len(rep) and gap.min() <= 0.5 + body.radius:
+            j = rep[np.argmin(gap)]
+            z.extend((tracks.positions[j] - body.sphere_center(t)) / tracks.position_std[j])
+    assert len(z) >= 3 * 30  # tracked on at least 30 of the 80 frames
+    return np.abs(z)
+
+
+@pytest.mark.parametrize("sensor", ["none", "d435"])
+@pytest.mark.parametrize(
+    "shape", [s if s in QUICK_SHAPES else pytest.param(s, marks=pytest.mark.slow) for s in SHAPES]
+)
+def test_position_sigmas_are_consistent_across_shapes(shape, sensor):
+    """Consistency across the generator's shapes (issue 20: a ring crosser collided since
+    the noise change, its position errors 5-11 sigmas). The centre of a view of a shape that
+    is no sphere is off by a share of its extent, which the depth-noise terms do not cover:
+    with the shape term of the measurement variance (``elongation_std``) the position errors
+    of three crossings per shape lie within 1 sigma on 40-90 % of the frames (68 % when
+    consistent) and within 2 sigma on at least 80 % (95 %), the criterion of the ``d435``
+    test above; without it (the settings before) the shapes that are no sphere fail."""
+    shares = {}
+    for name, config in (
+        ("shape term", TrackerConfig()),
+        ("no shape term", TrackerConfig(elongation_std=0.0)),
+    ):
+        z = np.concatenate([_shape_errors(config, shape, sensor, seed) for seed in range(3)])
+        shares[name] = (float(np.mean(z <= 1.0)), float(np.mean(z <= 2.0)))
+    consistent = {k: 0.4 <= a <= 0.9 and b >= 0.8 for k, (a, b) in shares.items()}
+    assert consistent["shape term"], shares
+    if shape != "sphere":
+        assert not consistent["no shape term"], shares
 
 
 def test_measurement_noise_grows_with_range_squared():

@@ -45,8 +45,10 @@ smaller cases). What ``prediction: tracked`` costs per step is ``vcnav bench ste
     (no scenario: the crossing family; ``--sensor`` a list, ``none`` for the ideal camera)
     flies each scenario closed loop with ``prediction: tracked`` and the current settings,
     keeps its frames, and replays them through a tracker with the noise settings from before
-    issue 20's item 6 (``old``: ``measurement_std`` 0.1 m, no range term, ``accel_psd``
-    0.01) and one with the current ones (``new``): per flight and per sensor, the share of
+    issue 20's item 6 (``old``: ``measurement_std`` 0.1 m, no range or shape term,
+    ``accel_psd`` 0.01), one with the current ones without the shape term of the
+    measurement variance (``no shape``: ``elongation_std`` 0) and one
+    with the current ones (``new``): per flight and per sensor, the share of
     the per-axis errors of the moving tracks matched to moving obstacles within 1 and 2 of
     the filter's sigmas (68.3 % and 95.4 % when consistent), their mean square over sigma
     squared (1 when consistent), and the whole views' centre error per axis (68th
@@ -465,7 +467,13 @@ OLD_NOISE: dict[str, float] = {
     "measurement_std": 0.1,
     "measurement_std_per_m2": 0.0,
     "accel_psd": 0.01,
+    "elongation_std": 0.0,
 }
+#: The current settings without the shape term of the measurement variance (the settings
+#: between issue 20's item 6 and the held-out ring collision; ``consistency`` replays them).
+NO_SHAPE_TERMS: dict[str, float] = {"elongation_std": 0.0}
+#: The replays of ``consistency``, in table order.
+NOISE_SETTINGS: tuple[str, ...] = ("old", "no shape", "new")
 
 
 class _FrameRecorder:
@@ -527,7 +535,7 @@ def _normalised_errors(
 
 def _consistency_flight(task: tuple[str | Path, str, str]) -> list[dict[str, Any]]:
     """One closed-loop tracked flight ``(scenario, planner, sensor)`` (current settings),
-    its frames replayed with the old and the current noise settings."""
+    its frames replayed with each of :data:`NOISE_SETTINGS`."""
     path, planner, sensor = task
     sc = load_scenario(path).with_overrides(perception="depth", prediction="tracked")
     if sensor != "none":
@@ -547,6 +555,7 @@ def _consistency_flight(task: tuple[str | Path, str, str]) -> list[dict[str, Any
     rows = []
     for name, cfg in (
         ("old", dataclasses.replace(config, **OLD_NOISE)),
+        ("no shape", dataclasses.replace(config, **NO_SHAPE_TERMS)),
         ("new", config),
     ):
         e = _normalised_errors(cfg, recorder.frames, moving)
@@ -591,8 +600,10 @@ def consistency_rows(
     ]
     summary = []
     for se in sensors:
-        for name in ("old", "new"):
+        for name in NOISE_SETTINGS:
             group = [d for d in done if d["sensor"] == se and d["noise"] == name]
+            if not group:
+                continue
             meas = np.abs(np.concatenate([np.asarray(g["meas"], float) for g in group]))
             rng = np.concatenate([np.asarray(g["range"], float) for g in group])
             bands = {}

@@ -229,6 +229,10 @@ class TrackerConfig:
         structured-light camera's depth noise grows with range squared).
     accel_psd : float
         White-noise acceleration spectral density ``q``, m^2/s^3.
+    elongation_std : float
+        Shape part of a whole view's centre error: its standard deviation per metre of the
+        view's :attr:`Detections.elongation` (per axis, added in quadrature; module
+        docstring, step 6).
     initial_velocity_std : float
         1-sigma velocity of a new track, per axis, m/s.
     max_speed : float or None
@@ -278,6 +282,7 @@ class TrackerConfig:
     measurement_std: float = 0.05
     measurement_std_per_m2: float = 5e-4
     accel_psd: float = 1e-3
+    elongation_std: float = 1.0
     initial_velocity_std: float = 0.5
     max_speed: float | None = None
     gate: float = 16.27
@@ -309,7 +314,7 @@ class TrackerConfig:
             if not (np.isfinite(value) and value > 0.0):
                 raise InputError(f"must be a finite number > 0, got {value}", field=name)
         nonnegative = ("min_range", "depth_jump", "depth_jump_ratio", "accel_psd",
-                       "measurement_std_per_m2",
+                       "measurement_std_per_m2", "elongation_std",
                        "extent_margin", "static_displacement",
                        "unknown_outline_share")  # fmt: skip
         for name in nonnegative:
@@ -343,6 +348,11 @@ class Detections:
         Cut by the image border (``truncated`` too).
     surface : (D,) bool
         Larger than ``max_object_radius``: a static surface, not tracked.
+    elongation : (D,) float
+        Radius of the sphere of the cluster's *wider* angular half-extent minus that of its
+        narrower one (both at the centre's range), m: 0 for a sphere seen whole; of the
+        order of how far the centre of an object that is no sphere may lie from the fitted
+        sphere's (module docstring, step 6).
     labels : (h, w) int
         Cluster index of every decimated pixel (``-1``: none), ``h, w = ceil(H / stride),
         ceil(W / stride)``.
@@ -358,6 +368,7 @@ class Detections:
     truncated: BoolArray
     at_border: BoolArray
     surface: BoolArray
+    elongation: FloatArray
     labels: IntArray
     stride: int
     unknown_share: float = 0.0
@@ -557,8 +568,8 @@ def _no_detections(time: float, labels: IntArray, stride: int, unknown: float) -
     none = np.zeros(0, dtype=bool)
     empty = np.zeros(0)
     return Detections(
-        time, np.zeros((0, 3)), empty, np.zeros(0, np.intp), none, none, none, labels, stride,
-        unknown,
+        time, np.zeros((0, 3)), empty, np.zeros(0, np.intp), none, none, none, empty, labels,
+        stride, unknown,
     )  # fmt: skip
 
 
@@ -738,6 +749,8 @@ def _detect(
     shape = cos_b - np.sqrt(sin_a_p**2 - sin2_b)
     inner = sin2_b <= (_INNER * sin_a_p) ** 2
     dist = groups.median(np.linalg.norm(p, axis=1) / np.maximum(shape, 1e-3), inner)
+    alpha_wide = np.arctan(np.maximum(half_width[0], half_width[1])) + half_pixel
+    elongation = dist * (np.minimum(np.sin(alpha_wide), 0.999) - sin_a)
     centers_cam = m * dist[:, None]
     farthest = np.sqrt(groups.max(np.sum((p - groups.spread(centers_cam)) ** 2, axis=1)))
     radii = np.maximum(dist * sin_a, farthest)
@@ -763,6 +776,7 @@ def _detect(
         truncated=truncated,
         at_border=at_border,
         surface=radii > cfg.max_object_radius,
+        elongation=elongation,
         labels=labels,
         stride=s,
         unknown_share=unknown_share,
@@ -1139,12 +1153,27 @@ class Tracker:
         self.timings = {"detect": t1 - t0, "track": _time.perf_counter() - t1}
         return snapshot
 
-    def measurement_variance(self, ranges: ArrayLike) -> FloatArray:
-        """Per-axis variance of a whole view's centre at ``ranges`` (any shape, m): m^2
-        (``measurement_std`` and ``measurement_std_per_m2``, module docstring step 6)."""
+    def measurement_variance(self, ranges: ArrayLike, elongation: ArrayLike = 0.0) -> FloatArray:
+        """Per-axis variance of a whole view's centre, m^2 (module docstring, step 6).
+
+        Parameters
+        ----------
+        ranges : array_like
+            Ranges of the centres, m (any shape).
+        elongation : array_like, optional
+            The views' :attr:`Detections.elongation`, m (broadcast against ``ranges``;
+            0: a sphere).
+
+        Returns
+        -------
+        ndarray
+            ``measurement_std^2 + (measurement_std_per_m2 d^2)^2
+            + (elongation_std elongation)^2``.
+        """
         cfg = self.config
         d = np.asarray(ranges, dtype=np.float64)
-        return cfg.measurement_std**2 + (cfg.measurement_std_per_m2 * d * d) ** 2
+        shape = (cfg.elongation_std * np.asarray(elongation, dtype=np.float64)) ** 2
+        return cfg.measurement_std**2 + (cfg.measurement_std_per_m2 * d * d) ** 2 + shape
 
     def _take(self, det: Detections, t: float, camera_at: FloatArray) -> BoolArray:
         """Associate, update and start tracks from one frame's clusters (module docstring,
@@ -1158,7 +1187,10 @@ class Tracker:
         gap = np.linalg.norm(st.pos[:, None, :] - centers[None, :, :], axis=2)  # (T, D)
         # a cluster whose sphere holds two confirmed tracks is several obstacles in one view
         merged = np.count_nonzero((gap <= radii[None, :]) & st.confirmed[:, None], axis=0) >= 2
-        whole_var = self.measurement_variance(np.linalg.norm(centers - camera_at, axis=1))
+        whole_var = self.measurement_variance(
+            np.linalg.norm(centers - camera_at, axis=1),
+            det.elongation[objects],
+        )
         var = np.where(
             truncated, np.maximum(whole_var, (cfg.truncated_std * radii) ** 2), whole_var
         )
