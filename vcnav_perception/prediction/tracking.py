@@ -75,8 +75,18 @@ Per frame (:meth:`Tracker.update`):
        x = (p, v),  F = [[1, dt], [0, 1]],  Q = q [[dt^3 / 3, dt^2 / 2], [dt^2 / 2, dt]]
 
    per axis, with ``q = accel_psd`` (m^2/s^3) and a whole view's centre measured at range
-   ``d`` with standard deviation ``sqrt(measurement_std^2 + (measurement_std_per_m2 d^2)^2)``
-   (a cut view: at least ``truncated_std`` times its extent). The noise is isotropic, so the
+   ``d`` with standard deviation
+   ``sqrt(measurement_std^2 + (measurement_std_per_m2 d^2)^2 + (elongation_std e)^2)``
+   (a cut view: at least ``truncated_std`` times its extent). ``e``
+   (:attr:`Detections.elongation`) is the radius of the sphere of the view's wider angular
+   half-extent minus that of its narrower one (step 3 fits the narrower): 0 for a sphere,
+   within a decimated pixel; for an elongated or holed outline (a ring edge-on, a pillar, a
+   rock) it is of the order of how far the true centre may lie behind the fitted sphere's,
+   the error that does not shrink with the depth noise and turns with the view. Taken from
+   the outline's angles, not the depths, it does not grow with a sensor's noise (the median
+   absolute deviation of the points' centre ranges was measured as a second shape term and
+   not kept: through ``d435`` it is the points' depth noise, which the median already
+   reduces, and it put every position error of a sphere within 1 sigma). The noise is isotropic, so the
    three axes share one 2x2 covariance: tracks are filtered as ``(T, 2, 2)`` arrays. The
    noise model is chosen so that the filter's sigmas are *consistent* with its errors, as
    ``python -m vcnav_perception.bench.tracking consistency`` measures them (the frames of a
@@ -109,7 +119,21 @@ Per frame (:meth:`Tracker.update`):
    5-7 m (near and beyond its 4 m range limit, where obstacles are seen in part), more than
    the range term fits; and the centres of elongated or holed shapes (rock,
    ring), whose sphere centre stands off the covering sphere's by more than the sigmas
-   (their extents cover the offset). With
+   (their extents cover the offset).
+   The shape term (``elongation_std`` 1: the offset is of the order of ``e``, not fitted)
+   came after two held-out collisions with a ring crosser whose position errors were 5-11
+   sigmas. On the crossings of ``tests/prediction/test_tracking.py`` (``_shape_errors``:
+   each of the generator's shapes, three orientations and sizes, no sensor noise) the
+   position NEES per axis went from 31 to 1.8 (ring), 34 to 2.0 (pillar), 13 to 3.5 (rock),
+   7.9 to 1.6 (cylinder), 3.0 to 0.7 (capsule), sphere unchanged (0.27); not fixed: the box
+   (66 to 54) and the L-block (33 to 12), whose outlines are about as wide as high while
+   their centres are off by a tenth of their size (through ``d435`` alike). Replayed
+   (``bench_tracking consistency`` on ``ring_front_left_v035``, ``l_block_right_v035``,
+   ``left_v035``), position within 1 / 2 sigma and NEES per axis: ``d435`` 0.64 / 0.73 /
+   12.0 without the term, 0.77 / 0.88 / 1.26 with it (velocity NEES 2.18 to 0.42);
+   ``kinect_v1`` 0.50 / 0.58 / 9.6 to 0.65 / 0.83 / 2.7 (velocity 11.5 to 3.0; the old
+   settings 2.0 and 2.1): ``kinect_v1`` stays overconfident, its whole views' centre error
+   (0.12 m at 3-5 m, near its 4 m range limit) above what the range term fits. With
    ``max_speed`` (the paper's ``v_obs``, a design bound the planner knows, not a
    measurement) velocity estimates are clipped to it.
    A track's extent is the largest extent of its whole views plus ``extent_margin``.
