@@ -86,9 +86,10 @@ Per frame (:meth:`Tracker.update`):
    the outline's angles, not the depths, it does not grow with a sensor's noise (the median
    absolute deviation of the points' centre ranges was measured as a second shape term and
    not kept: through ``d435`` it is the points' depth noise, which the median already
-   reduces, and it put every position error of a sphere within 1 sigma). The noise is isotropic, so the
-   three axes share one 2x2 covariance: tracks are filtered as ``(T, 2, 2)`` arrays. The
-   noise model is chosen so that the filter's sigmas are *consistent* with its errors, as
+   reduces, and it put every position error of a sphere within 1 sigma). The noise is
+   isotropic, so the three axes share one 2x2 covariance: tracks are filtered as
+   ``(T, 2, 2)`` arrays. The noise model is chosen so that the filter's sigmas are
+   *consistent* with its errors, as
    ``python -m vcnav_perception.bench.tracking consistency`` measures them (the frames of a
    flight replayed through the old and the current settings; per-axis error over sigma of
    the moving tracks matched to moving obstacles): the settings before issue 20's item 6
