@@ -134,7 +134,13 @@ Per frame (:meth:`Tracker.update`):
    12.0 without the term, 0.77 / 0.88 / 1.26 with it (velocity NEES 2.18 to 0.42);
    ``kinect_v1`` 0.50 / 0.58 / 9.6 to 0.65 / 0.83 / 2.7 (velocity 11.5 to 3.0; the old
    settings 2.0 and 2.1): ``kinect_v1`` stays overconfident, its whole views' centre error
-   (0.12 m at 3-5 m, near its 4 m range limit) above what the range term fits. With
+   (0.12 m at 3-5 m, near its 4 m range limit) above what the range term fits. Its
+   cost in closed loop (``vcnav compare``, ``prediction: tracked``): the ring, rock,
+   L-block and pillar crossers of the crossing family reach without collision with and
+   without it (24 of 24 flights), 0-6 % slower, passing 0.03-1.3 m farther; but in
+   ``fig13_multi_crowd`` the wider predicted spheres of the third row (oscillating
+   L-block and rock beside a sphere) close its gaps and both planners are trapped, where
+   without the term they reach the goal in 67 s. With
    ``max_speed`` (the paper's ``v_obs``, a design bound the planner knows, not a
    measurement) velocity estimates are clipped to it.
    A track's extent is the largest extent of its whole views plus ``extent_margin``.
