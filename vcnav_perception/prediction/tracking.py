@@ -137,7 +137,7 @@ Per frame (:meth:`Tracker.update`):
    (0.12 m at 3-5 m, near its 4 m range limit) above what the range term fits. Its
    cost in closed loop (``vcnav compare``, ``prediction: tracked``): the ring, rock,
    L-block and pillar crossers of the crossing family reach without collision with and
-   without it (24 of 24 flights), 0-6 % slower, passing 0.03-1.3 m farther; but in
+   without it (24 of 24 flights), 0-6 % slower, passing 0.03-1.4 m farther; but in
    ``fig13_multi_crowd`` the wider predicted spheres of the third row (oscillating
    L-block and rock beside a sphere) close its gaps and both planners are trapped, where
    without the term they reach the goal in 67 s. With
