@@ -75,10 +75,21 @@ Per frame (:meth:`Tracker.update`):
        x = (p, v),  F = [[1, dt], [0, 1]],  Q = q [[dt^3 / 3, dt^2 / 2], [dt^2 / 2, dt]]
 
    per axis, with ``q = accel_psd`` (m^2/s^3) and a whole view's centre measured at range
-   ``d`` with standard deviation ``sqrt(measurement_std^2 + (measurement_std_per_m2 d^2)^2)``
-   (a cut view: at least ``truncated_std`` times its extent). The noise is isotropic, so the
-   three axes share one 2x2 covariance: tracks are filtered as ``(T, 2, 2)`` arrays. The
-   noise model is chosen so that the filter's sigmas are *consistent* with its errors, as
+   ``d`` with standard deviation
+   ``sqrt(measurement_std^2 + (measurement_std_per_m2 d^2)^2 + (elongation_std e)^2)``
+   (a cut view: at least ``truncated_std`` times its extent). ``e``
+   (:attr:`Detections.elongation`) is the radius of the sphere of the view's wider angular
+   half-extent minus that of its narrower one (step 3 fits the narrower): 0 for a sphere,
+   within a decimated pixel; for an elongated or holed outline (a ring edge-on, a pillar, a
+   rock) it is of the order of how far the true centre may lie behind the fitted sphere's,
+   the error that does not shrink with the depth noise and turns with the view. Taken from
+   the outline's angles, not the depths, it does not grow with a sensor's noise (the median
+   absolute deviation of the points' centre ranges was measured as a second shape term and
+   not kept: through ``d435`` it is the points' depth noise, which the median already
+   reduces, and it put every position error of a sphere within 1 sigma). The noise is
+   isotropic, so the three axes share one 2x2 covariance: tracks are filtered as
+   ``(T, 2, 2)`` arrays. The noise model is chosen so that the filter's sigmas are
+   *consistent* with its errors, as
    ``python -m vcnav_perception.bench.tracking consistency`` measures them (the frames of a
    flight replayed through the old and the current settings; per-axis error over sigma of
    the moving tracks matched to moving obstacles): the settings before issue 20's item 6
@@ -109,7 +120,27 @@ Per frame (:meth:`Tracker.update`):
    5-7 m (near and beyond its 4 m range limit, where obstacles are seen in part), more than
    the range term fits; and the centres of elongated or holed shapes (rock,
    ring), whose sphere centre stands off the covering sphere's by more than the sigmas
-   (their extents cover the offset). With
+   (their extents cover the offset).
+   The shape term (``elongation_std`` 1: the offset is of the order of ``e``, not fitted)
+   came after two held-out collisions with a ring crosser whose position errors were 5-11
+   sigmas. On the crossings of ``tests/prediction/test_tracking.py`` (``_shape_errors``:
+   each of the generator's shapes, three orientations and sizes, no sensor noise) the
+   position NEES per axis went from 31 to 1.8 (ring), 34 to 2.0 (pillar), 13 to 3.5 (rock),
+   7.9 to 1.6 (cylinder), 3.0 to 0.7 (capsule), sphere unchanged (0.27); not fixed: the box
+   (66 to 54) and the L-block (33 to 12), whose outlines are about as wide as high while
+   their centres are off by a tenth of their size (through ``d435`` alike). Replayed
+   (``bench_tracking consistency`` on ``ring_front_left_v035``, ``l_block_right_v035``,
+   ``left_v035``), position within 1 / 2 sigma and NEES per axis: ``d435`` 0.64 / 0.73 /
+   12.0 without the term, 0.77 / 0.88 / 1.26 with it (velocity NEES 2.18 to 0.42);
+   ``kinect_v1`` 0.50 / 0.58 / 9.6 to 0.65 / 0.83 / 2.7 (velocity 11.5 to 3.0; the old
+   settings 2.0 and 2.1): ``kinect_v1`` stays overconfident, its whole views' centre error
+   (0.12 m at 3-5 m, near its 4 m range limit) above what the range term fits. Its
+   cost in closed loop (``vcnav compare``, ``prediction: tracked``): the ring, rock,
+   L-block and pillar crossers of the crossing family reach without collision with and
+   without it (24 of 24 flights), 0-6 % slower, passing 0.03-1.4 m farther; but in
+   ``fig13_multi_crowd`` the wider predicted spheres of the third row (oscillating
+   L-block and rock beside a sphere) close its gaps and both planners are trapped, where
+   without the term they reach the goal in 67 s. With
    ``max_speed`` (the paper's ``v_obs``, a design bound the planner knows, not a
    measurement) velocity estimates are clipped to it.
    A track's extent is the largest extent of its whole views plus ``extent_margin``.
@@ -229,6 +260,10 @@ class TrackerConfig:
         structured-light camera's depth noise grows with range squared).
     accel_psd : float
         White-noise acceleration spectral density ``q``, m^2/s^3.
+    elongation_std : float
+        Shape part of a whole view's centre error: its standard deviation per metre of the
+        view's :attr:`Detections.elongation` (per axis, added in quadrature; module
+        docstring, step 6).
     initial_velocity_std : float
         1-sigma velocity of a new track, per axis, m/s.
     max_speed : float or None
@@ -278,6 +313,7 @@ class TrackerConfig:
     measurement_std: float = 0.05
     measurement_std_per_m2: float = 5e-4
     accel_psd: float = 1e-3
+    elongation_std: float = 1.0
     initial_velocity_std: float = 0.5
     max_speed: float | None = None
     gate: float = 16.27
@@ -309,7 +345,7 @@ class TrackerConfig:
             if not (np.isfinite(value) and value > 0.0):
                 raise InputError(f"must be a finite number > 0, got {value}", field=name)
         nonnegative = ("min_range", "depth_jump", "depth_jump_ratio", "accel_psd",
-                       "measurement_std_per_m2",
+                       "measurement_std_per_m2", "elongation_std",
                        "extent_margin", "static_displacement",
                        "unknown_outline_share")  # fmt: skip
         for name in nonnegative:
@@ -343,6 +379,11 @@ class Detections:
         Cut by the image border (``truncated`` too).
     surface : (D,) bool
         Larger than ``max_object_radius``: a static surface, not tracked.
+    elongation : (D,) float
+        Radius of the sphere of the cluster's *wider* angular half-extent minus that of its
+        narrower one (both at the centre's range), m: 0 for a sphere seen whole; of the
+        order of how far the centre of an object that is no sphere may lie from the fitted
+        sphere's (module docstring, step 6).
     labels : (h, w) int
         Cluster index of every decimated pixel (``-1``: none), ``h, w = ceil(H / stride),
         ceil(W / stride)``.
@@ -358,6 +399,7 @@ class Detections:
     truncated: BoolArray
     at_border: BoolArray
     surface: BoolArray
+    elongation: FloatArray
     labels: IntArray
     stride: int
     unknown_share: float = 0.0
@@ -557,8 +599,8 @@ def _no_detections(time: float, labels: IntArray, stride: int, unknown: float) -
     none = np.zeros(0, dtype=bool)
     empty = np.zeros(0)
     return Detections(
-        time, np.zeros((0, 3)), empty, np.zeros(0, np.intp), none, none, none, labels, stride,
-        unknown,
+        time, np.zeros((0, 3)), empty, np.zeros(0, np.intp), none, none, none, empty, labels,
+        stride, unknown,
     )  # fmt: skip
 
 
@@ -755,6 +797,8 @@ def _detect(
     shape = cos_b - np.sqrt(sin_a_p**2 - sin2_b)
     inner = sin2_b <= (_INNER * sin_a_p) ** 2
     dist = groups.median(np.linalg.norm(p, axis=1) / np.maximum(shape, 1e-3), inner)
+    alpha_wide = np.arctan(np.maximum(half_width[0], half_width[1])) + half_pixel
+    elongation = dist * (np.minimum(np.sin(alpha_wide), 0.999) - sin_a)
     centers_cam = m * dist[:, None]
     farthest = np.sqrt(groups.max(np.sum((p - groups.spread(centers_cam)) ** 2, axis=1)))
     radii = np.maximum(dist * sin_a, farthest)
@@ -780,6 +824,7 @@ def _detect(
         truncated=truncated,
         at_border=at_border,
         surface=radii > cfg.max_object_radius,
+        elongation=elongation,
         labels=labels,
         stride=s,
         unknown_share=unknown_share,
@@ -1156,12 +1201,27 @@ class Tracker:
         self.timings = {"detect": t1 - t0, "track": _time.perf_counter() - t1}
         return snapshot
 
-    def measurement_variance(self, ranges: ArrayLike) -> FloatArray:
-        """Per-axis variance of a whole view's centre at ``ranges`` (any shape, m): m^2
-        (``measurement_std`` and ``measurement_std_per_m2``, module docstring step 6)."""
+    def measurement_variance(self, ranges: ArrayLike, elongation: ArrayLike = 0.0) -> FloatArray:
+        """Per-axis variance of a whole view's centre, m^2 (module docstring, step 6).
+
+        Parameters
+        ----------
+        ranges : array_like
+            Ranges of the centres, m (any shape).
+        elongation : array_like, optional
+            The views' :attr:`Detections.elongation`, m (broadcast against ``ranges``;
+            0: a sphere).
+
+        Returns
+        -------
+        ndarray
+            ``measurement_std^2 + (measurement_std_per_m2 d^2)^2
+            + (elongation_std elongation)^2``.
+        """
         cfg = self.config
         d = np.asarray(ranges, dtype=np.float64)
-        return cfg.measurement_std**2 + (cfg.measurement_std_per_m2 * d * d) ** 2
+        shape = (cfg.elongation_std * np.asarray(elongation, dtype=np.float64)) ** 2
+        return cfg.measurement_std**2 + (cfg.measurement_std_per_m2 * d * d) ** 2 + shape
 
     def _take(self, det: Detections, t: float, camera_at: FloatArray) -> BoolArray:
         """Associate, update and start tracks from one frame's clusters (module docstring,
@@ -1175,7 +1235,10 @@ class Tracker:
         gap = np.linalg.norm(st.pos[:, None, :] - centers[None, :, :], axis=2)  # (T, D)
         # a cluster whose sphere holds two confirmed tracks is several obstacles in one view
         merged = np.count_nonzero((gap <= radii[None, :]) & st.confirmed[:, None], axis=0) >= 2
-        whole_var = self.measurement_variance(np.linalg.norm(centers - camera_at, axis=1))
+        whole_var = self.measurement_variance(
+            np.linalg.norm(centers - camera_at, axis=1),
+            det.elongation[objects],
+        )
         var = np.where(
             truncated, np.maximum(whole_var, (cfg.truncated_std * radii) ** 2), whole_var
         )
