@@ -378,10 +378,11 @@ def predictive_perception(
         if cfg.tracker.max_speed is None:
             cfg = replace(cfg, tracker=replace(cfg.tracker, max_speed=scenario.v_obs))
         base = make_base(scenario)
+        # the memory holds what can reach the way as far as the cones look (GoalPath)
         path = GoalPath(
             uav.goal,
             (uav.v_max, speed),
-            np.inf,
+            scenario.cones.max_length / min(speed, uav.v_max),
             base.clearance,
         )
         return PredictivePerception(base, TrackedSource(cfg, path), speed)

@@ -13,8 +13,15 @@ from paths import REPO_ROOT
 
 from vcnav_perception._shared.errors import InputError
 from vcnav_perception._shared.resources import builtin_scenario
-from vcnav_perception.perception.predictive import GoalPath, reaching_path
+from vcnav_perception.perception.predictive import (
+    GoalPath,
+    TrackedSource,
+    bounded_by_speed,
+    reaching_path,
+)
+from vcnav_perception.prediction.moving_spheres import spheres_from_tracks
 from vcnav_perception.prediction.tracking import Tracks
+from vcnav_perception.registry import build_perception
 from vcnav_perception.scenario import load_scenario
 from vcnav_perception.simulation import simulate
 
@@ -90,6 +97,102 @@ def test_goal_path_refuses_bad_values(speeds, horizon, clearance, field):
     with pytest.raises(InputError) as err:
         GoalPath(np.zeros(3), speeds, horizon, clearance)
     assert err.value.field == field
+
+
+def _remembered(unseen, *, position_std=0.1, velocity_std=0.3, accel_psd=1e-3, seed=None):
+    """A confirmed moving track last seen ``unseen`` s ago at (5, 2, 5) m moving at 0.2-0.5
+    m/s, its covariance grown since by the filter's own prediction (``accel_psd``); random
+    direction and sigmas from ``seed``."""
+    rng = np.random.default_rng(seed)
+    if seed is not None:
+        position_std, velocity_std = rng.uniform(0.02, 1.0), rng.uniform(0.02, 0.4)
+    direction = rng.normal(size=3)
+    velocity = rng.uniform(0.2, 0.5) * direction / np.linalg.norm(direction)
+    seen_cov = np.array([[[position_std**2, 0.0], [0.0, velocity_std**2]]])
+    at_last_view = dataclasses.replace(
+        tracks_snapshot(0.0, [[5.0, 2.0, 5.0]], moving=[True]),
+        velocities=velocity.reshape(1, 3),
+        covariance=seen_cov,
+        radii=np.array([0.6]),
+        last_seen=np.array([0.0]),
+        seen_covariance=seen_cov,
+        accel_psd=accel_psd,
+    )
+    return at_last_view.predicted(unseen)
+
+
+@pytest.mark.parametrize("unseen", [3.0, 10.0, 30.0])
+def test_a_remembered_extent_never_exceeds_where_the_obstacle_can_be(unseen):
+    """Issue 20: a remembered track is avoided with the filter's grown covariance, but no
+    farther than an obstacle no faster than ``v_obs`` can have gone since its last view:
+    radius at most last-seen extent + ``v_obs`` x time unseen, spreading with the
+    look-ahead at most at ``v_obs``. The unbounded rule (the grown Gaussian alone) exceeds
+    both for a velocity known to 0.3 m/s (the trapped held-out episodes' tracks had
+    0.24-0.33 m/s)."""
+    v_obs, n_sigma = 0.5, 2.0
+    tracks = _remembered(unseen)
+    spheres = spheres_from_tracks(tracks, tracks.time, n_sigma=n_sigma)
+    bounded = bounded_by_speed(spheres, tracks, v_obs, n_sigma=n_sigma)
+    seen_extent = 0.6 + n_sigma * 0.1
+    assert spheres.radii[0] > seen_extent + v_obs * unseen  # the old rule: unbounded
+    assert spheres.growth[0] > v_obs
+    assert bounded.radii[0] <= seen_extent + v_obs * unseen + 1e-9
+    assert bounded.growth[0] <= v_obs
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_the_bounded_extent_holds_every_place_both_bounds_allow(seed):
+    """The bounded piece is the smallest sphere around the intersection of the filter's
+    grown extent and the ball the obstacle can reach: it holds every point of both (sampled),
+    and is no larger than either."""
+    v_obs, n_sigma = 0.5, 2.0
+    unseen = float(np.random.default_rng(seed + 100).uniform(0.5, 30.0))
+    tracks = _remembered(unseen, seed=seed)
+    spheres = spheres_from_tracks(tracks, tracks.time, n_sigma=n_sigma)
+    bounded = bounded_by_speed(spheres, tracks, v_obs, n_sigma=n_sigma)
+    seen_at = tracks.positions[0] - tracks.velocities[0] * unseen
+    reach = tracks.radii[0] + n_sigma * np.sqrt(tracks.seen_covariance[0, 0, 0]) + v_obs * unseen
+    gauss_c, gauss_r = spheres.centers[0], spheres.radii[0]
+    assert bounded.radii[0] <= min(gauss_r, reach) + 1e-9
+    rng = np.random.default_rng(seed)
+    points = gauss_c + gauss_r * rng.uniform(-1.0, 1.0, size=(20000, 3))
+    inside = (np.linalg.norm(points - gauss_c, axis=1) <= gauss_r) & (
+        np.linalg.norm(points - seen_at, axis=1) <= reach
+    )
+    assert inside.any()
+    assert np.linalg.norm(points[inside] - bounded.centers[0], axis=1).max() <= (
+        bounded.radii[0] + 1e-9
+    )
+
+
+def test_tracks_in_view_and_an_unknown_speed_bound_are_left_as_they_are():
+    tracks = _remembered(10.0)
+    spheres = spheres_from_tracks(tracks, tracks.time)
+    assert bounded_by_speed(spheres, tracks, None) is spheres
+    in_view = dataclasses.replace(tracks, last_seen=np.array([tracks.time]))
+    assert bounded_by_speed(spheres, in_view, 0.5) is spheres
+
+
+def test_the_tracked_memory_looks_as_far_as_the_cones():
+    """The way a remembered track is kept for is the cones' look-ahead (the longest
+    boundary at the slowest speed tested), not the whole way to the goal: a track whose
+    extent, growing with the look-ahead, reaches the way only tens of seconds ahead kept
+    the held-out episodes' vehicles fleeing from it (issue 20); the scan and the goal test
+    look no farther."""
+    scenario = load_scenario(builtin_scenario("fig08_single")).with_overrides(
+        perception="depth", prediction="tracked"
+    )
+    perception = build_perception(scenario)
+    assert isinstance(perception.source, TrackedSource)
+    path = perception.source.path
+    uav = scenario.uav
+    assert path.horizon == pytest.approx(scenario.cones.max_length / min(uav.v_avoid, uav.v_max))
+    # a track 6 m abeam closing on the way at 0.2 m/s, velocity known to 0.2 m/s: its
+    # extent reaches the whole way (tens of seconds ahead), not the part the cones look at
+    far = _coasting([10.0, 6.0, 5.0], [0.0, -0.2, 0.0], velocity_std=0.2)
+    near = dataclasses.replace(PATH, horizon=path.horizon)
+    assert reaching_path(far, UAV, PATH).tolist() == [True]
+    assert reaching_path(far, UAV, near).tolist() == [False]
 
 
 @pytest.mark.slow

@@ -92,6 +92,7 @@ __all__ = [
     "PredictivePerception",
     "TrackedSource",
     "TrackingConfig",
+    "bounded_by_speed",
     "clear_of_vehicle",
     "reaching_path",
 ]
@@ -101,6 +102,7 @@ __all__ = [
 VEHICLE_GAP = 0.01
 
 BoolArray = NDArray[np.bool_]
+FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -177,6 +179,86 @@ def clear_of_vehicle(spheres: MovingSpheres, position: Any, clearance: float) ->
     if not clip.any():
         return spheres
     return replace(spheres, radii=np.where(clip, np.maximum(room, 0.0), spheres.radii))
+
+
+def _enclosing_intersection(
+    c1: FloatArray, r1: FloatArray, c2: FloatArray, r2: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """The smallest sphere holding the intersection of balls ``(c1, r1)`` and ``(c2, r2)``,
+    row by row ((K, 3) centres, (K,) radii, m), for intersecting balls.
+
+    One ball inside the other: the inner one. Otherwise the intersection is a lens cut by
+    the plane at ``x = (d^2 + r1^2 - r2^2) / (2 d)`` from ``c1`` toward ``c2`` (``d =
+    |c2 - c1|``), whose rim has radius ``a = sqrt(r1^2 - x^2)``: the sphere on that rim holds
+    both caps when ``0 <= x <= d`` (a cap of ball 1 beyond the plane is ``r1 - x <= a``
+    high exactly when ``x >= 0``); with ``x < 0`` the lens holds a great circle of ball 1,
+    which is then the smallest (``x > d``: of ball 2).
+    """
+    gap = c2 - c1
+    d = np.linalg.norm(gap, axis=1)
+    safe = np.where(d > 0.0, d, 1.0)
+    x = (d * d + r1 * r1 - r2 * r2) / (2.0 * safe)
+    rim = np.sqrt(np.maximum(r1 * r1 - x * x, 0.0))
+    lens_c = c1 + (x / safe)[:, None] * gap
+    first = (d + r1 <= r2) | (x < 0.0)
+    second = ~first & ((d + r2 <= r1) | (x > d))
+    centers = np.where(first[:, None], c1, np.where(second[:, None], c2, lens_c))
+    radii = np.where(first, r1, np.where(second, r2, rim))
+    return centers, radii
+
+
+def bounded_by_speed(
+    spheres: MovingSpheres, tracks: Tracks, max_speed: float | None, *, n_sigma: float = 2.0
+) -> MovingSpheres:
+    """Remembered tracks' extents held to where a body as fast as ``max_speed`` can be.
+
+    A track last seen ``dt = t - last_seen`` ago (``t``: the snapshot's time) was, by its
+    last view, within ``R_s = r + n_sigma sigma_s`` of its centre estimate then ``c_s``
+    (``r`` its extent radius, ``sigma_s`` the per-axis position 1-sigma of its last view,
+    :attr:`~vcnav_perception.prediction.tracking.Tracks.seen_covariance`); an obstacle
+    no faster than ``max_speed`` (the scenario's ``v_obs``, a design bound) is then within
+    ``R_s + max_speed dt`` of ``c_s``. The filter's grown extent (centre ``c_s + v dt``,
+    radius ``r + n_sigma sigma(dt)``, the covariance predicted with ``accel_psd`` and the
+    velocity's uncertainty) spreads without that bound (issue 20: ``2 sigma`` grew by
+    0.4-0.6 m per second unseen for tracks whose velocity was known to 0.2-0.3 m/s, and
+    chased a fleeing vehicle). Each remembered piece becomes the smallest sphere holding the
+    intersection of the two balls (:func:`_enclosing_intersection`), and its growth with
+    the look-ahead is at most ``max_speed``: it never exceeds ``R_s + max_speed dt``.
+    Tracks seen at the snapshot's time are left as they are.
+
+    Parameters
+    ----------
+    spheres : MovingSpheres
+        :func:`spheres_from_tracks` of ``tracks`` at their own time (``source``: track ids).
+    tracks : Tracks
+        The snapshot the pieces were made of.
+    max_speed : float or None
+        m/s; ``None``: no bound, ``spheres`` is returned.
+    n_sigma : float
+        As :attr:`TrackingConfig.n_sigma`.
+
+    Returns
+    -------
+    MovingSpheres
+    """
+    if max_speed is None or not len(spheres.radii) or tracks.seen_covariance is None:
+        return spheres
+    row = {int(i): k for k, i in enumerate(tracks.ids)}
+    rows = np.array([row[int(i)] for i in spheres.source], dtype=np.intp)
+    unseen = np.maximum(tracks.time - tracks.last_seen[rows], 0.0)
+    remembered = unseen > 0.0
+    if not remembered.any():
+        return spheres
+    seen_at = tracks.positions[rows] - tracks.velocities[rows] * unseen[:, None]
+    seen_radius = tracks.radii[rows] + n_sigma * np.sqrt(tracks.seen_covariance[rows, 0, 0])
+    reach = seen_radius + max_speed * unseen
+    centers, radii = _enclosing_intersection(spheres.centers, spheres.radii, seen_at, reach)
+    return replace(
+        spheres,
+        centers=np.where(remembered[:, None], centers, spheres.centers),
+        radii=np.where(remembered, radii, spheres.radii),
+        growth=np.where(remembered, np.minimum(spheres.growth, max_speed), spheres.growth),
+    )
 
 
 @dataclass(frozen=True)
@@ -341,7 +423,11 @@ class TrackedSource:
         self._frames += 1
         self.tracks = self._updated.predicted(t)
         # avoided with the filter's covariance, grown while a track coasts (class docstring)
-        return spheres_from_tracks(self.tracks, t, n_sigma=self.config.n_sigma)
+        # and held to where an obstacle no faster than max_speed can be (bounded_by_speed)
+        spheres = spheres_from_tracks(self.tracks, t, n_sigma=self.config.n_sigma)
+        return bounded_by_speed(
+            spheres, self.tracks, self.config.tracker.max_speed, n_sigma=self.config.n_sigma
+        )
 
 
 class OracleSource:
