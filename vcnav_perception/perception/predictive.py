@@ -18,11 +18,12 @@ scan at time ``t``:
        nothing
        else (it holds no reference to the scenario's obstacles); its confirmed tracks whose
        velocity is known, *in view or not* (a track persists ``persist_time`` after it was
-       last seen, and beyond while it can still reach the vehicle's way to its goal,
-       :func:`reaching_path`: the memory of an obstacle now abeam), by
-       :func:`~vcnav_perception.prediction.moving_spheres.spheres_from_tracks`. Needs a backend
-       whose
-       scans come with depth frames (``depth``, or a plug-in camera).
+       last seen, and beyond while it can still reach the vehicle's way to its goal as far
+       as the cones look, :func:`reaching_path`: the memory of an obstacle now abeam), by
+       :func:`~vcnav_perception.prediction.moving_spheres.spheres_from_tracks`, a
+       remembered one held to where an obstacle no faster than ``v_obs`` can be since its
+       last view (:func:`bounded_by_speed`). Needs a backend whose scans come with depth
+       frames (``depth``, or a plug-in camera).
    ``oracle`` (:class:`OracleSource`)
        the simulator's true motion of every moving obstacle
        (:func:`~vcnav_perception.prediction.moving_spheres.oracle_spheres`), to study the method
@@ -275,7 +276,9 @@ class GoalPath:
         ``v_avoid`` while it avoids): each is tested.
     horizon : float
         Look-ahead, s: the way is the segment from the vehicle toward ``G`` of length
-        ``min(|G - P|, V horizon)`` at each speed ``V``.
+        ``min(|G - P|, V horizon)`` at each speed ``V``. The tracked prediction passes the
+        cones' look-ahead, ``l_max / min(v_avoid, v_max)`` (:func:`reaching_path` says
+        why); ``inf`` tests the whole way.
     clearance : float
         ``rho``, m.
     """
@@ -323,7 +326,20 @@ def reaching_path(
     the last view without acceleration noise (``q = 0``) kept the crosser beside a
     fleeing UAV until the run was trapped. (Those figures are of the noise model before
     ``accel_psd`` 1e-3.) The planner avoids a kept track with the filter's grown
-    uncertainty (:class:`TrackedSource`).
+    uncertainty, held to where the obstacle can physically be (:class:`TrackedSource`).
+
+    Why the way as far as the cones look (``path.horizon``), not the whole way: the scan
+    and the planner's goal test look no farther (boundaries of at most ``l_max`` at
+    ``v_avoid``, the goal segment of at most ``l_max`` at ``v_max``), so a track reaching
+    the way only beyond them changes nothing the vehicle does now, while it is kept; and
+    a track whose velocity is known to 0.2-0.3 m/s grows by ``n_sigma`` times that per
+    second of look-ahead, so on a way of 20-30 s it reaches the way wherever it is. Tested
+    on the whole way, such tracks were kept for the rest of the flight, avoided with
+    extents growing at 0.4-0.6 m/s, and chased the vehicle off its goal until the run was
+    trapped (issue 20: held-out episodes ``gen-s1-e00021``, ``gen-s1-e00051``,
+    ``gen-s3-e00000``, ``-e00003``, ``-e00030``; each reaches with the cones' look-ahead).
+    An obstacle that will reach the way later is still remembered for ``persist_time``,
+    and where the way lies ahead the camera sees it.
 
     Parameters
     ----------
@@ -378,6 +394,9 @@ class TrackedSource:
     into its L-block with ``vcone-modified`` (clearance -0.020 m) once the noise model
     made the sigmas consistent; with the grown extent it passes 0.78 m away and the rear
     crossers at ``v_obs`` are still avoided (measured on this package's crossing family).
+    The grown extent of a track out of view is held to where an obstacle no faster than
+    the tracker's ``max_speed`` (the scenario's ``v_obs``) can be since its last view
+    (:func:`bounded_by_speed`): the Gaussian growth alone has no such bound.
 
     Parameters
     ----------
