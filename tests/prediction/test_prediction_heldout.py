@@ -60,3 +60,24 @@ def test_held_out_clutter_episode_21_is_flown_without_collision(planner):
     assert summary["outcome"] == "reached", summary
     assert summary["collisions"] == 0
     assert summary["min_clearance_m"] > 0.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("seed", "index", "planner"),
+    [(1, 21, "vcone"), (1, 51, "vcone-modified"), (3, 0, "vcone"), (3, 3, "vcone"),
+     (3, 30, "vcone")],
+)  # fmt: skip
+def test_held_out_episode_is_not_trapped_by_a_remembered_track(seed, index, planner):
+    """Held-out episodes (seed 1: the family above; seed 3: the cluttered one) trapped
+    with one remembered track whose velocity was known only to 0.2-0.3 m/s (or whose
+    position to 2 m): its extent, growing with the look-ahead, reached the whole way to
+    the goal wherever it was, so it was kept for the rest of the flight and its extent,
+    growing at 0.4-0.6 m/s unseen, chased the UAV off its goal. The memory now tests the
+    way as far as the cones look (``perception/predictive.py``, :func:`reaching_path`)."""
+    config = CONFIG if seed == 1 else CLUTTERED
+    generated = generate_scenario(episode_seed(seed, index), config, name=episode_name(seed, index))
+    scenario = generated.scenario().with_overrides(perception="depth", prediction="tracked")
+    summary = simulate(scenario, planner).summary
+    assert summary["outcome"] == "reached", summary
+    assert summary["collisions"] == 0
