@@ -65,8 +65,8 @@ def test_held_out_clutter_episode_21_is_flown_without_collision(planner):
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("seed", "index", "planner"),
-    [(1, 21, "vcone"), (1, 51, "vcone-modified"), (3, 0, "vcone"), (3, 3, "vcone"),
-     (3, 30, "vcone")],
+    [(1, 21, "vcone"), (1, 51, "vcone-modified"),
+     *((3, index, planner) for index in (0, 3, 30) for planner in ("vcone", "vcone-modified"))],
 )  # fmt: skip
 def test_held_out_episode_is_not_trapped_by_a_remembered_track(seed, index, planner):
     """Held-out episodes (seed 1: the family above; seed 3: the cluttered one) trapped
