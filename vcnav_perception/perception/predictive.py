@@ -338,8 +338,10 @@ def reaching_path(
     extents growing at 0.4-0.6 m/s, and chased the vehicle off its goal until the run was
     trapped (issue 20: held-out episodes ``gen-s1-e00021``, ``gen-s1-e00051``,
     ``gen-s3-e00000``, ``-e00003``, ``-e00030``; each reaches with the cones' look-ahead).
-    An obstacle that will reach the way later is still remembered for ``persist_time``,
-    and where the way lies ahead the camera sees it.
+    The cost: an obstacle that reaches the way only beyond the cones' look-ahead is
+    remembered for ``persist_time`` after its last view and no longer (on the crossing
+    family no flight changed outcome; the rear crossers are kept while they close on the
+    near way).
 
     Parameters
     ----------
