@@ -18,11 +18,12 @@ scan at time ``t``:
        nothing
        else (it holds no reference to the scenario's obstacles); its confirmed tracks whose
        velocity is known, *in view or not* (a track persists ``persist_time`` after it was
-       last seen, and beyond while it can still reach the vehicle's way to its goal,
-       :func:`reaching_path`: the memory of an obstacle now abeam), by
-       :func:`~vcnav_perception.prediction.moving_spheres.spheres_from_tracks`. Needs a backend
-       whose
-       scans come with depth frames (``depth``, or a plug-in camera).
+       last seen, and beyond while it can still reach the vehicle's way to its goal as far
+       as the cones look, :func:`reaching_path`: the memory of an obstacle now abeam), by
+       :func:`~vcnav_perception.prediction.moving_spheres.spheres_from_tracks`, a
+       remembered one held to where an obstacle no faster than ``v_obs`` can be since its
+       last view (:func:`bounded_by_speed`). Needs a backend whose scans come with depth
+       frames (``depth``, or a plug-in camera).
    ``oracle`` (:class:`OracleSource`)
        the simulator's true motion of every moving obstacle
        (:func:`~vcnav_perception.prediction.moving_spheres.oracle_spheres`), to study the method
@@ -92,6 +93,7 @@ __all__ = [
     "PredictivePerception",
     "TrackedSource",
     "TrackingConfig",
+    "bounded_by_speed",
     "clear_of_vehicle",
     "reaching_path",
 ]
@@ -101,6 +103,7 @@ __all__ = [
 VEHICLE_GAP = 0.01
 
 BoolArray = NDArray[np.bool_]
+FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -179,6 +182,86 @@ def clear_of_vehicle(spheres: MovingSpheres, position: Any, clearance: float) ->
     return replace(spheres, radii=np.where(clip, np.maximum(room, 0.0), spheres.radii))
 
 
+def _enclosing_intersection(
+    c1: FloatArray, r1: FloatArray, c2: FloatArray, r2: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """The smallest sphere holding the intersection of balls ``(c1, r1)`` and ``(c2, r2)``,
+    row by row ((K, 3) centres, (K,) radii, m), for intersecting balls.
+
+    One ball inside the other: the inner one. Otherwise the intersection is a lens cut by
+    the plane at ``x = (d^2 + r1^2 - r2^2) / (2 d)`` from ``c1`` toward ``c2`` (``d =
+    |c2 - c1|``), whose rim has radius ``a = sqrt(r1^2 - x^2)``: the sphere on that rim holds
+    both caps when ``0 <= x <= d`` (a cap of ball 1 beyond the plane is ``r1 - x <= a``
+    high exactly when ``x >= 0``); with ``x < 0`` the lens holds a great circle of ball 1,
+    which is then the smallest (``x > d``: of ball 2).
+    """
+    gap = c2 - c1
+    d = np.linalg.norm(gap, axis=1)
+    safe = np.where(d > 0.0, d, 1.0)
+    x = (d * d + r1 * r1 - r2 * r2) / (2.0 * safe)
+    rim = np.sqrt(np.maximum(r1 * r1 - x * x, 0.0))
+    lens_c = c1 + (x / safe)[:, None] * gap
+    first = (d + r1 <= r2) | (x < 0.0)
+    second = ~first & ((d + r2 <= r1) | (x > d))
+    centers = np.where(first[:, None], c1, np.where(second[:, None], c2, lens_c))
+    radii = np.where(first, r1, np.where(second, r2, rim))
+    return centers, radii
+
+
+def bounded_by_speed(
+    spheres: MovingSpheres, tracks: Tracks, max_speed: float | None, *, n_sigma: float = 2.0
+) -> MovingSpheres:
+    """Remembered tracks' extents held to where a body as fast as ``max_speed`` can be.
+
+    A track last seen ``dt = t - last_seen`` ago (``t``: the snapshot's time) was, by its
+    last view, within ``R_s = r + n_sigma sigma_s`` of its centre estimate then ``c_s``
+    (``r`` its extent radius, ``sigma_s`` the per-axis position 1-sigma of its last view,
+    :attr:`~vcnav_perception.prediction.tracking.Tracks.seen_covariance`); an obstacle
+    no faster than ``max_speed`` (the scenario's ``v_obs``, a design bound) is then within
+    ``R_s + max_speed dt`` of ``c_s``. The filter's grown extent (centre ``c_s + v dt``,
+    radius ``r + n_sigma sigma(dt)``, the covariance predicted with ``accel_psd`` and the
+    velocity's uncertainty) spreads without that bound (issue 20: ``2 sigma`` grew by
+    0.4-0.6 m per second unseen for tracks whose velocity was known to 0.2-0.3 m/s, and
+    chased a fleeing vehicle). Each remembered piece becomes the smallest sphere holding the
+    intersection of the two balls (:func:`_enclosing_intersection`), and its growth with
+    the look-ahead is at most ``max_speed``: it never exceeds ``R_s + max_speed dt``.
+    Tracks seen at the snapshot's time are left as they are.
+
+    Parameters
+    ----------
+    spheres : MovingSpheres
+        :func:`spheres_from_tracks` of ``tracks`` at their own time (``source``: track ids).
+    tracks : Tracks
+        The snapshot the pieces were made of.
+    max_speed : float or None
+        m/s; ``None``: no bound, ``spheres`` is returned.
+    n_sigma : float
+        As :attr:`TrackingConfig.n_sigma`.
+
+    Returns
+    -------
+    MovingSpheres
+    """
+    if max_speed is None or not len(spheres.radii) or tracks.seen_covariance is None:
+        return spheres
+    row = {int(i): k for k, i in enumerate(tracks.ids)}
+    rows = np.array([row[int(i)] for i in spheres.source], dtype=np.intp)
+    unseen = np.maximum(tracks.time - tracks.last_seen[rows], 0.0)
+    remembered = unseen > 0.0
+    if not remembered.any():
+        return spheres
+    seen_at = tracks.positions[rows] - tracks.velocities[rows] * unseen[:, None]
+    seen_radius = tracks.radii[rows] + n_sigma * np.sqrt(tracks.seen_covariance[rows, 0, 0])
+    reach = seen_radius + max_speed * unseen
+    centers, radii = _enclosing_intersection(spheres.centers, spheres.radii, seen_at, reach)
+    return replace(
+        spheres,
+        centers=np.where(remembered[:, None], centers, spheres.centers),
+        radii=np.where(remembered, radii, spheres.radii),
+        growth=np.where(remembered, np.minimum(spheres.growth, max_speed), spheres.growth),
+    )
+
+
 @dataclass(frozen=True)
 class GoalPath:
     """The vehicle's way to its goal, as the tracked prediction's memory tests it
@@ -193,7 +276,9 @@ class GoalPath:
         ``v_avoid`` while it avoids): each is tested.
     horizon : float
         Look-ahead, s: the way is the segment from the vehicle toward ``G`` of length
-        ``min(|G - P|, V horizon)`` at each speed ``V``.
+        ``min(|G - P|, V horizon)`` at each speed ``V``. The tracked prediction passes the
+        cones' look-ahead, ``l_max / min(v_avoid, v_max)`` (:func:`reaching_path` says
+        why); ``inf`` tests the whole way.
     clearance : float
         ``rho``, m.
     """
@@ -241,7 +326,22 @@ def reaching_path(
     the last view without acceleration noise (``q = 0``) kept the crosser beside a
     fleeing UAV until the run was trapped. (Those figures are of the noise model before
     ``accel_psd`` 1e-3.) The planner avoids a kept track with the filter's grown
-    uncertainty (:class:`TrackedSource`).
+    uncertainty, held to where the obstacle can physically be (:class:`TrackedSource`).
+
+    Why the way as far as the cones look (``path.horizon``), not the whole way: the scan
+    and the planner's goal test look no farther (boundaries of at most ``l_max`` at
+    ``v_avoid``, the goal segment of at most ``l_max`` at ``v_max``), so a track reaching
+    the way only beyond them changes nothing the vehicle does now, while it is kept; and
+    a track whose velocity is known to 0.2-0.3 m/s grows by ``n_sigma`` times that per
+    second of look-ahead, so on a way of 20-30 s it reaches the way wherever it is. Tested
+    on the whole way, such tracks were kept for the rest of the flight, avoided with
+    extents growing at 0.4-0.6 m/s, and chased the vehicle off its goal until the run was
+    trapped (issue 20: held-out episodes ``gen-s1-e00021``, ``gen-s1-e00051``,
+    ``gen-s3-e00000``, ``-e00003``, ``-e00030``; each reaches with the cones' look-ahead).
+    The cost: an obstacle that reaches the way only beyond the cones' look-ahead is
+    remembered for ``persist_time`` after its last view and no longer (on the crossing
+    family no flight changed outcome; the rear crossers are kept while they close on the
+    near way).
 
     Parameters
     ----------
@@ -292,6 +392,9 @@ class TrackedSource:
     into its L-block with ``vcone-modified`` (clearance -0.020 m) once the noise model
     made the sigmas consistent; with the grown extent it passes 0.78 m away and the rear
     crossers at ``v_obs`` are still avoided (measured on this package's crossing family).
+    The grown extent of a track out of view is held to where an obstacle no faster than
+    the tracker's ``max_speed`` (the scenario's ``v_obs``) can be since its last view
+    (:func:`bounded_by_speed`): the Gaussian growth alone has no such bound.
 
     Parameters
     ----------
@@ -337,7 +440,11 @@ class TrackedSource:
         self._frames += 1
         self.tracks = self._updated.predicted(t)
         # avoided with the filter's covariance, grown while a track coasts (class docstring)
-        return spheres_from_tracks(self.tracks, t, n_sigma=self.config.n_sigma)
+        # and held to where an obstacle no faster than max_speed can be (bounded_by_speed)
+        spheres = spheres_from_tracks(self.tracks, t, n_sigma=self.config.n_sigma)
+        return bounded_by_speed(
+            spheres, self.tracks, self.config.tracker.max_speed, n_sigma=self.config.n_sigma
+        )
 
 
 class OracleSource:
