@@ -73,6 +73,21 @@ def test_a_sphere_through_the_sensor_is_one_whole_cluster_with_its_centre(sensor
     assert max(errors) <= 0.1
 
 
+def test_a_far_sphere_through_noise_is_not_cut_by_its_own_noise_fragments():
+    """A 0.9 m sphere 9.5 m ahead through ``d435+dropout:0.02`` (0.34 m axial noise per
+    pixel there): the few blocks that noise splits off its limb are too small to be a
+    cluster, so they are no occluder and the view stays whole (before: 6 of 12 seeds cut,
+    so the view could not make the velocity known). An occluder that is a cluster still
+    cuts (``test_partial_views_are_marked_truncated``)."""
+    pose = camera_pose([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+    clean = render_depth([_ball([0.4, -0.2, 9.5], 0.9).world_mesh(0.0)], VGA, pose)
+    for seed in range(12):
+        depth, _ = parse_sensor("d435+dropout:0.02").apply(clean, VGA, seed)
+        det = detect_obstacles(depth, VGA, pose)
+        objects = np.flatnonzero(~det.surface)
+        assert len(objects) == 1 and not det.truncated[objects[0]], seed
+
+
 def _fly_past(meshes_at, sensor, seconds=4.0, config=None):
     """A UAV flying +x at 0.8 m/s, 2 m above the floor; returns the tracker and snapshots."""
     tracker = Tracker(config or TrackerConfig(max_speed=0.5))

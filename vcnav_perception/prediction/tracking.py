@@ -56,7 +56,12 @@ Per frame (:meth:`Tracker.update`):
    image border (an obstacle entering or leaving the view) it only keeps its track alive;
    cut otherwise (an occluder) it corrects the track's position, with a standard deviation
    of ``truncated_std`` times its extent, but not its velocity. Only whole views start
-   tracks. Measured (``bench_tracking run``): letting partial views correct the velocity as
+   tracks. The nearer surface must be a cluster (``min_cluster_points`` or more): the
+   few blocks that noise splits off a far object's own limb are not an occluder (issue
+   20: through ``d435``, 0.3-0.4 m axial noise per pixel at 9-10 m, they cut a mover's
+   view on about half of the frames after it came into range, and its velocity became
+   known 2-4 frames later; 28 of 61 missed frames on ten clutter flights, dropout 2 %).
+   Measured (``bench_tracking run``): letting partial views correct the velocity as
    whole ones do raised the 95th-percentile velocity error on five single-obstacle crossing
    cases from 0.06-0.10 to 0.14-0.24 m/s, and in ``fig10_crowd_a`` tracks that left the
    view with such velocities drifted 1.4-2.3 m from their obstacles while out of view.
@@ -466,7 +471,7 @@ def _truncation(
             zh, zt = z[here], z[there]
             with np.errstate(invalid="ignore"):  # NaN on either side: not nearer
                 nearer = zt < zh - cfg.depth_jump - cfg.depth_jump_ratio * zt
-            nearer &= other
+            nearer &= other & (labels[there] >= 0)
             flag[here] |= nearer
             beside_unknown[here] |= unknown[there]
             outline[here] |= other
