@@ -354,7 +354,8 @@ class Simulation:
         if isinstance(self.perception, PredictivePerception) and isinstance(
             self.perception.source, TrackedSource
         ):
-            self.track_evaluator = TrackEvaluator()
+            confirm = self.perception.source.config.tracker.confirm_hits
+            self.track_evaluator = TrackEvaluator(entry_frames=confirm - 1)
         self._observed: tuple[int, Observation, dict[str, float]] | None = None
 
     @property

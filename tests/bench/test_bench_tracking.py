@@ -23,6 +23,7 @@ def _stand_in(calls: list[tuple[str, str, str, str]]) -> Any:
             "prediction": prediction, "outcome": "reached" if reached else "collided",
             "safe": reached, "time_to_goal_s": 30.0 if reached else None,
             "tracking": {"in_view": 10, "tracked_in_view_share": 0.5, "missed": 5,
+                         "in_view_on_entry": 4, "missed_on_entry": 3,
                          "false_track_ids": 0, "false_tracks": 0, "id_switches": 0,
                          "position_error_median": 0.1, "velocity_error_median": 0.2},
             "health": {"degraded": False},
@@ -80,7 +81,8 @@ def test_flight_lines_round_trip_through_the_log(tmp_path: Path) -> None:
     _, summary = tracking.clutter_rows([], flights=lines)
     assert summary == [
         {"planner": "p", "sensor": "d435", "safe": "1/1", "centre med": 0.2, "centre p95": 0.29,
-         "vel med": 0.2, "vel p95": 0.2, "tracked in view": 0.5, "missed": 5, "false ids": 0,
+         "vel med": 0.2, "vel p95": 0.2, "tracked in view": 0.5, "missed": 5,
+         "missed on entry": 3, "tracked after entry": 0.667, "false ids": 0,
          "false frames": 0, "switches": 0, "degraded runs": 0},
     ]  # fmt: skip
 

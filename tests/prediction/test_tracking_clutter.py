@@ -161,6 +161,27 @@ def test_evaluator_scores_moving_obstacles_and_counts_tracks_on_structure_as_fal
     assert (m.objects, m.matches, m.false_tracks, m.false_track_ids) == (1, 1, 1, 1)
     assert (m.missed, m.in_view, m.tracked_in_view_share) == (1, 2, 0.5)
     assert m.position_error_median == pytest.approx(0.1)
+    # both frames are the start of the mover's spell in view (entry_frames 2 by default)
+    assert (m.in_view_on_entry, m.missed_on_entry, m.tracked_after_entry_share) == (2, 1, None)
+
+
+def test_evaluator_counts_the_first_frames_of_each_spell_in_view_apart():
+    """A mover in view on frames 0-4, hidden on 5, in view again on 6-9, with a track on
+    frames 3-4 and 8-9 only: 9 frames in view, 5 missed, 4 of them on the first two frames
+    of a spell (0, 1 and 6, 7); of the other 5 frames in view one (2) is missed."""
+    ev = TrackEvaluator(entry_frames=2)
+    truth = np.zeros((1, 3))
+    for k in range(10):
+        tracked = k in (3, 4, 8, 9)
+        snapshot = _snapshot(
+            0.1 * k, [[0.0, 0.0, 0.0]] if tracked else np.zeros((0, 3)), [True] * tracked
+        )
+        ev.update(snapshot, truth, np.zeros((1, 3)), [1.0], visible=[k != 5])
+    m = ev.metrics()
+    assert (m.in_view, m.missed) == (9, 5)
+    assert (m.in_view_on_entry, m.missed_on_entry) == (4, 4)
+    assert m.tracked_after_entry_share == pytest.approx(1.0 - 1 / 5)
+    assert m.tracked_in_view_share == pytest.approx(4 / 9, abs=1e-4)
 
 
 def test_health_says_when_near_objects_are_never_confirmed():

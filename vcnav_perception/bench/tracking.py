@@ -37,7 +37,10 @@ smaller cases). What ``prediction: tracked`` costs per step is ``vcnav bench ste
     velocity errors pooled over every match (median, p95), the share of (frame, mover in
     view) pairs with a matched moving track (in view: measured in the frame, not hidden
     behind something nearer, :func:`~vcnav_perception.prediction.tracking.spheres_measured`),
-    misses, false tracks (ids and frames; a track on static structure is one), ID switches
+    misses (and those on the first ``confirm_hits - 1`` frames of a mover's spell in view,
+    which no tracker that confirms after ``confirm_hits`` views can report, with the share
+    tracked without them: :class:`~vcnav_perception.prediction.tracking.TrackEvaluator`),
+    false tracks (ids and frames; a track on static structure is one), ID switches
     and runs the tracker itself reported degraded
     (:class:`~vcnav_perception.prediction.tracking.TrackerHealth`).
 
@@ -250,7 +253,7 @@ class TrackingProbe:
         self.n_sigma = n_sigma
         self.tracker = Tracker(self.config)
         self.sense: Any = None  # the flight's depth perception, set by _fly
-        self.evaluator = TrackEvaluator()
+        self.evaluator = TrackEvaluator(entry_frames=self.config.confirm_hits - 1)
         self.last_in_view = np.full(len(scenario.obstacles), -np.inf)
         self.boundaries = 0
         self.agree = 0
@@ -423,6 +426,7 @@ def clutter_rows(
                 "centre med": m.get("position_error_median"),
                 "vel med": m.get("velocity_error_median"),
                 "tracked in view": m.get("tracked_in_view_share"),
+                "after entry": m.get("tracked_after_entry_share"),
                 "false ids": m.get("false_track_ids"),
                 "switches": m.get("id_switches"),
                 "degraded": h.get("degraded"),
@@ -439,6 +443,9 @@ def clutter_rows(
             tracked = sum(
                 (m.get("tracked_in_view_share") or 0.0) * m.get("in_view", 0) for m in metrics
             )
+            missed = sum(m.get("missed", 0) for m in metrics)
+            on_entry = sum(m.get("missed_on_entry", 0) for m in metrics)
+            after = in_view - sum(m.get("in_view_on_entry", 0) for m in metrics)
             summary.append(
                 {
                     "planner": pl,
@@ -450,6 +457,10 @@ def clutter_rows(
                     "vel p95": _pct(vel, 95),
                     "tracked in view": round(tracked / in_view, 3) if in_view else None,
                     "missed": sum(m.get("missed", 0) for m in metrics),
+                    "missed on entry": sum(m.get("missed_on_entry", 0) for m in metrics),
+                    "tracked after entry": (
+                        round(1.0 - (missed - on_entry) / after, 3) if after > 0 else None
+                    ),
                     "false ids": sum(m.get("false_track_ids", 0) for m in metrics),
                     "false frames": sum(m.get("false_tracks", 0) for m in metrics),
                     "switches": sum(m.get("id_switches", 0) for m in metrics),

@@ -1533,6 +1533,12 @@ class TrackingMetrics:
         nearer), as the callers pass ``visible``.
     tracked_in_view_share : float or None
         Share of ``in_view`` with a matched track (``None``: no mover was in view).
+    in_view_on_entry, missed_on_entry : int
+        The part of ``in_view`` and ``missed`` on the first ``entry_frames`` frames of each
+        spell in view (:class:`TrackEvaluator`): frames on which no tracker that confirms
+        after ``confirm_hits`` views can report the mover yet.
+    tracked_after_entry_share : float or None
+        ``tracked_in_view_share`` without those frames (``None``: none left).
     velocity_error_median, velocity_error_p95, velocity_error_max : float or None
         ``|v_track - v_true|`` over the matches, m/s.
     position_error_median, position_error_p95 : float or None
@@ -1549,6 +1555,9 @@ class TrackingMetrics:
     missed: int
     in_view: int
     tracked_in_view_share: float | None
+    in_view_on_entry: int
+    missed_on_entry: int
+    tracked_after_entry_share: float | None
     velocity_error_median: float | None
     velocity_error_p95: float | None
     velocity_error_max: float | None
@@ -1566,16 +1575,31 @@ class TrackEvaluator:
     assignment on centre distance, a pair counting when closer than ``match_distance`` plus
     the true radius.
 
+    A mover's *spell* in view is a run of consecutive frames on which it is visible; its
+    first ``entry_frames`` frames are counted apart as well (:class:`TrackingMetrics`
+    ``in_view_on_entry``, ``missed_on_entry``, ``tracked_after_entry_share``): a track is
+    born on a mover's first view and confirmed on its ``confirm_hits``-th, so with the
+    default ``entry_frames = confirm_hits - 1`` (2) those are the frames no tracker of this
+    design can report it on. ``tracked_in_view_share`` counts every frame (issue 20's
+    target is on it); the second share says how much of the rest is the tracker's.
+
     Parameters
     ----------
     match_distance : float
         m.
+    entry_frames : int
+        Frames at the start of each spell in view counted apart (>= 0).
     """
 
-    def __init__(self, match_distance: float = 0.5):
+    def __init__(self, match_distance: float = 0.5, entry_frames: int = 2):
+        if int(entry_frames) != entry_frames or entry_frames < 0:
+            raise InputError(f"must be an integer >= 0, got {entry_frames}", field="entry_frames")
         self.match_distance = float(match_distance)
+        self.entry_frames = int(entry_frames)
         self._frames = self._matches = self._switches = self._false = self._missed = 0
         self._in_view = self._tracked_in_view = 0
+        self._entry_in_view = self._entry_missed = 0
+        self._spell: dict[int, int] = {}  # obstacle index -> frames in view on end
         self._ids: set[int] = set()
         self._false_ids: set[int] = set()
         self._objects: set[int] = set()
@@ -1648,6 +1672,12 @@ class TrackEvaluator:
         self._missed += int(np.count_nonzero(seen & ~matched_truth))
         self._in_view += int(np.count_nonzero(seen))
         self._tracked_in_view += int(np.count_nonzero(seen & matched_truth))
+        spell = np.array([self._spell.get(int(o), 0) for o in objects], dtype=np.intp)
+        spell = np.where(seen, spell + 1, 0)
+        self._spell = {int(o): int(n) for o, n in zip(objects, spell, strict=True)}
+        entry = seen & (spell <= self.entry_frames)
+        self._entry_in_view += int(np.count_nonzero(entry))
+        self._entry_missed += int(np.count_nonzero(entry & ~matched_truth))
 
     @property
     def position_errors(self) -> FloatArray:
@@ -1675,6 +1705,13 @@ class TrackEvaluator:
             in_view=self._in_view,
             tracked_in_view_share=(
                 round(self._tracked_in_view / self._in_view, 4) if self._in_view else None
+            ),
+            in_view_on_entry=self._entry_in_view,
+            missed_on_entry=self._entry_missed,
+            tracked_after_entry_share=(
+                round(1.0 - (self._missed - self._entry_missed) / after, 4)
+                if (after := self._in_view - self._entry_in_view)
+                else None
             ),
             velocity_error_median=stat(self._v_err, np.median),
             velocity_error_p95=stat(self._v_err, lambda a: np.percentile(a, 95)),
