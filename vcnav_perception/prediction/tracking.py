@@ -52,8 +52,19 @@ Per frame (:meth:`Tracker.update`):
    one of its pixels is on the image border or next to a nearer surface of another
    cluster, or when more than ``unknown_outline_share`` of its outline pixels lie next to
    unknown ones (a blank band across it; not a shadow's sliver beside it): its centre is
-   biased toward its visible part. Cut by the
-   image border (an obstacle entering or leaving the view) it only keeps its track alive;
+   biased toward its visible part. So is a cluster cut by the range limit when
+   ``range_limit`` is given (``min(max_range, range_limit)``): one of its pixels within a
+   depth step (``depth_jump + depth_jump_ratio`` times the limit) of it beside a pixel with
+   nothing in range; the part of the object beyond the limit is not seen. Measured (issue
+   20, ``d435+dropout:0.02``, ``range_limit`` 10): in ``pillars_head_on_v050`` a pillar
+   4 m tall seen from a UAV pitched down came into the 10 m range top first, its centre
+   estimate moved down at 0.5 m/s as more of it came into range, and it was a moving track
+   for 96 frames; with the range cut it is none, and the velocity error p95 of the mover
+   fell from 0.43 to 0.02 m/s (0.45 to 0.02 in ``furnished_front_left_v050``), but a mover
+   coming into range is then tracked only once whole, and the share of its frames in view
+   with a moving track fell from 0.93 to 0.72 (0.90 to 0.57): not the default. Cut by the
+   image border or the range limit (an obstacle entering or leaving the view) it only keeps
+   its track alive;
    cut otherwise (an occluder) it corrects the track's position, with a standard deviation
    of ``truncated_std`` times its extent, but not its velocity. Only whole views start
    tracks. The nearer surface must be a cluster (``min_cluster_points`` or more): the
@@ -271,6 +282,11 @@ class TrackerConfig:
     near_range : float
         Object clusters nearer than this are *near* for the tracker's health report
         (:class:`TrackerHealth`), m.
+    range_limit : float
+        The farthest z-depth the depth images hold (the sensor's range, e.g. 10 for the
+        ``d435`` model), m; ``inf`` (the default): no range cut is looked for. A cluster
+        that reaches to within a depth step of ``min(max_range, range_limit)`` beside
+        pixels with nothing in range is cut there (module docstring, step 4).
     """
 
     stride: int = 4
@@ -298,6 +314,7 @@ class TrackerConfig:
     static_displacement: float = 0.3
     unknown_outline_share: float = 0.25
     near_range: float = 6.0
+    range_limit: float = np.inf
 
     def __post_init__(self) -> None:
         if int(self.stride) != self.stride or self.stride < 1:
@@ -325,6 +342,8 @@ class TrackerConfig:
                 raise InputError(f"must be a finite number >= 0, got {value}", field=name)
         if self.min_range >= self.max_range:
             raise InputError(f"must be < max_range ({self.max_range} m)", field="min_range")
+        if not float(self.range_limit) > 0.0:  # inf allowed, NaN not
+            raise InputError(f"must be > 0 m, got {self.range_limit}", field="range_limit")
         if self.max_speed is not None and not (np.isfinite(self.max_speed) and self.max_speed > 0):
             raise InputError(f"must be > 0 m/s or None, got {self.max_speed}", field="max_speed")
 
@@ -347,7 +366,8 @@ class Detections:
     truncated : (D,) bool
         Cut by the image border, a nearer surface or unknown pixels.
     at_border : (D,) bool
-        Cut by the image border (``truncated`` too).
+        Cut by the limits of the view: the image border or the range limit
+        (``truncated`` too).
     surface : (D,) bool
         Larger than ``max_object_radius``: a static surface, not tracked.
     labels : (h, w) int
@@ -761,7 +781,19 @@ def _detect(
     truncated = (groups.max(cut.astype(np.int8)) > 0) | (
         holes > cfg.unknown_outline_share * groups.sum(outline.astype(np.float64))
     )
-    at_border = groups.max(border[kr, kc].astype(np.int8)) > 0
+    # cut by the range limit, when it is known: a pixel within a depth step of it beside
+    # one with nothing in range (the rest of the object lies beyond; module docstring, 4)
+    limit = min(cfg.max_range, cfg.range_limit) if np.isfinite(cfg.range_limit) else np.inf
+    far = ~valid & ~unknown
+    beside_far = np.zeros_like(valid)
+    for a, b in ((np.s_[:, :-1], np.s_[:, 1:]), (np.s_[:-1, :], np.s_[1:, :])):
+        beside_far[a] |= far[b]
+        beside_far[b] |= far[a]
+    with np.errstate(invalid="ignore"):
+        at_limit = z >= limit - cfg.depth_jump - cfg.depth_jump_ratio * limit
+    range_cut = groups.max((beside_far & at_limit)[kr, kc].astype(np.int8)) > 0
+    truncated |= range_cut
+    at_border = (groups.max(border[kr, kc].astype(np.int8)) > 0) | range_cut
     return Detections(
         time=time,
         centers=centers_cam @ pose[:3, :3].T + pose[:3, 3],
