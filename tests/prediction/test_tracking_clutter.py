@@ -9,6 +9,7 @@ import pytest
 import trimesh
 from helpers import tracks_snapshot
 
+from vcnav_perception._shared.errors import InputError
 from vcnav_perception.camera.frames import DepthFrame
 from vcnav_perception.camera.pinhole import PinholeCamera, camera_pose
 from vcnav_perception.camera.rendering import render_depth
@@ -86,6 +87,25 @@ def test_a_far_sphere_through_noise_is_not_cut_by_its_own_noise_fragments():
         det = detect_obstacles(depth, VGA, pose)
         objects = np.flatnonzero(~det.surface)
         assert len(objects) == 1 and not det.truncated[objects[0]], seed
+
+
+def test_a_sphere_reaching_beyond_the_sensors_range_is_cut_there_when_the_range_is_given():
+    """A 0.9 m sphere whose centre is 10.3 m ahead through ``d435`` (range 10 m): only its
+    front cap is measured. With ``range_limit=10`` the view is cut by the limits of the view
+    (``truncated`` and ``at_border``: it starts no track); by default (no range given) it is
+    taken whole, and so is the same sphere well inside the range with the range given."""
+    pose = camera_pose([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+    cut = TrackerConfig(range_limit=10.0)
+    for z, config, expected in ((10.3, cut, True), (10.3, None, False), (7.0, cut, False)):
+        clean = render_depth([_ball([0.4, -0.2, z], 0.9).world_mesh(0.0)], VGA, pose)
+        depth, _ = parse_sensor("d435").apply(clean, VGA, 0)
+        det = detect_obstacles(depth, VGA, pose, config=config)
+        objects = np.flatnonzero(~det.surface)
+        assert len(objects) == 1
+        assert bool(det.truncated[objects[0]]) is expected, (z, config)
+        assert bool(det.at_border[objects[0]]) is expected, (z, config)
+    with pytest.raises(InputError, match="range_limit"):
+        TrackerConfig(range_limit=float("nan"))
 
 
 def _fly_past(meshes_at, sensor, seconds=4.0, config=None):
