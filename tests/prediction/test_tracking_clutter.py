@@ -16,7 +16,6 @@ from vcnav_perception.camera.rendering import render_depth
 from vcnav_perception.camera.sensors import parse_sensor
 from vcnav_perception.prediction.moving_spheres import spheres_from_tracks
 from vcnav_perception.prediction.tracking import (
-    Detections,
     Tracker,
     TrackerConfig,
     TrackEvaluator,
@@ -233,43 +232,3 @@ def test_health_says_when_near_objects_are_never_confirmed():
     assert not healthy["degraded"] and healthy["moving_track_share"] > 0.5
     assert healthy["blind_frames"] == 0
     assert not abeam["degraded"] and abeam["blind_frames"] == 0
-
-
-def _one_cluster(t, center, radius, truncated):
-    """Detections of one frame holding one object cluster (world centre, m; extent, m)."""
-    flag = np.array([truncated])
-    return Detections(
-        time=t, centers=np.asarray(center, dtype=float).reshape(1, 3), radii=np.array([radius]),
-        points=np.array([40]), truncated=flag, at_border=np.array([False]),
-        surface=np.array([False]), labels=np.full((1, 1), -1), stride=4,
-    )  # fmt: skip
-
-
-@pytest.mark.parametrize(
-    ("offset", "truncated", "taken"),
-    [
-        (3.0, True, False),  # a fragment 3 m off: within the grown gate, not within the track
-        (0.6, True, True),  # a fragment overlapping the track's extent: part of it
-        (3.0, False, True),  # a whole view 3 m off: the Mahalanobis gate decides
-    ],
-)
-def test_a_coasting_track_takes_no_fragment_outside_its_extent(offset, truncated, taken):
-    """A track out of view for 20 s (per-axis sigma of metres) is offered one cluster at
-    ``offset`` m from its prediction: a cut view (a wall's or a floor's fragment) is taken
-    only when its sphere overlaps the track's extent, a whole view by the gate alone."""
-    pose = camera_pose([0.0, 0.0, 2.0], [1.0, 0.0, 0.0])
-    ball = _ball([6.0, 0.0, 2.0], 0.5, [0.0, 0.2, 0.0])
-    tracker = Tracker(TrackerConfig(max_speed=0.5))
-    for k in range(10):
-        t = DT * k
-        frame = DepthFrame(render_depth([ball.world_mesh(t)], VGA, pose), VGA, pose, t)
-        tracks = tracker.update(frame)
-    assert np.count_nonzero(tracks.confirmed) == 1
-    t = 0.9 + 20.0
-    tracker._predict(t)
-    predicted = tracker._state.pos[0].copy()
-    assert np.sqrt(tracker._state.cov[0, 0, 0]) > 1.0  # the gate has grown past 3 m
-    seen = tracker._take(
-        _one_cluster(t, predicted + np.array([offset, 0.0, 0.0]), 0.8, truncated), t, pose[:3, 3]
-    )
-    assert bool(seen[0]) is taken

@@ -79,9 +79,7 @@ Per frame (:meth:`Tracker.update`):
 5. **Association**: Hungarian assignment (``scipy.optimize.linear_sum_assignment``) of the
    non-surface clusters to the tracks predicted to the frame time, cost the squared
    Mahalanobis distance ``|z - x|^2 / S`` of the centres (``S = P_pp + sigma^2``, per axis),
-   gated at ``gate`` (chi-square, 3 degrees of freedom: 16.27 is 99.9 %); a partial view
-   (truncated) is taken only by a track whose predicted extent its sphere overlaps (a part
-   of an obstacle lies within it; the gate of a long-coasting track spans metres). A cluster whose
+   gated at ``gate`` (chi-square, 3 degrees of freedom: 16.27 is 99.9 %). A cluster whose
    sphere holds the centres of two confirmed tracks is several obstacles seen as one
    (touching in the image at similar depths): it updates nothing. An unassigned cluster
    whose centre lies inside a track's extent is a fragment of it (split by an occluder) and
@@ -1201,7 +1199,7 @@ class Tracker:
         var = np.where(
             truncated, np.maximum(whole_var, (cfg.truncated_std * radii) ** 2), whole_var
         )
-        rows, cols = self._associate(centers, var, radii, truncated)
+        rows, cols = self._associate(centers, var)
         # partial views: cut by the border (entering, leaving the view) they only keep the
         # track alive; cut by an occluder they correct its position, not its velocity
         use = ~merged[cols] & ~det.at_border[objects[cols]]
@@ -1224,31 +1222,12 @@ class Tracker:
         self._start(centers[born], radii[born], whole_var[born], t)
         return np.concatenate([seen, np.ones(int(np.count_nonzero(born)), dtype=bool)])
 
-    def _associate(
-        self, centers: FloatArray, var: FloatArray, radii: FloatArray, partial: BoolArray
-    ) -> tuple[IntArray, IntArray]:
-        """Hungarian assignment of clusters (centres (D, 3), m; variances (D,), m^2; extent
-        radii (D,), m; ``partial`` (D,) bool: cut views) to the predicted tracks : the
-        (track rows, cluster columns) pairs within the gate (module docstring, step 5).
-
-        A partial view is a part of an obstacle, so it lies within the obstacle: it is
-        associated only with a track whose predicted extent its own sphere overlaps
-        (centre distance at most the sum of the two radii), whatever the Mahalanobis gate
-        says. That gate grows with a coasting track's covariance, and a track out of view
-        for long took fragments of a wall or floor seen at grazing incidence (many small
-        cut clusters) several metres from where it was predicted, was pulled onto them and
-        kept alive by them (issue 20: ``corridor_rear_left_v050`` through
-        ``d435+dropout:0.02``, a mover's track at 1.3 m per-axis sigma, predicted within
-        0.05 m of the mover, jumped 3.7 m onto the floor and stayed there, a false track
-        for 113 frames).
-        """
+    def _associate(self, centers: FloatArray, var: FloatArray) -> tuple[IntArray, IntArray]:
         st = self._state
         if len(st.ids) == 0 or len(centers) == 0:
             return np.zeros(0, np.intp), np.zeros(0, np.intp)
         d2 = np.sum((st.pos[:, None, :] - centers[None, :, :]) ** 2, axis=2)
         cost = d2 / (st.cov[:, 0, 0][:, None] + var[None, :])
-        reach = st.extent[:, None] + self.config.extent_margin + radii[None, :]
-        cost = np.where(partial[None, :] & (d2 > reach * reach), np.inf, cost)
         gate = self.config.gate
         rows, cols = linear_sum_assignment(np.where(cost <= gate, cost, gate * 1e3))
         ok = cost[rows, cols] <= gate
