@@ -9,6 +9,7 @@ import pytest
 import trimesh
 from helpers import tracks_snapshot
 
+from vcnav_perception._shared.errors import InputError
 from vcnav_perception.camera.frames import DepthFrame
 from vcnav_perception.camera.pinhole import PinholeCamera, camera_pose
 from vcnav_perception.camera.rendering import render_depth
@@ -130,6 +131,40 @@ def test_a_sphere_through_the_sensor_is_one_whole_cluster_with_its_centre(sensor
     assert max(errors) <= 0.1
 
 
+def test_a_far_sphere_through_noise_is_not_cut_by_its_own_noise_fragments():
+    """A 0.9 m sphere 9.5 m ahead through ``d435+dropout:0.02`` (0.34 m axial noise per
+    pixel there): the few blocks that noise splits off its limb are too small to be a
+    cluster, so they are no occluder and the view stays whole (before: 6 of 12 seeds cut,
+    so the view could not make the velocity known). An occluder that is a cluster still
+    cuts (``test_partial_views_are_marked_truncated``)."""
+    pose = camera_pose([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+    clean = render_depth([_ball([0.4, -0.2, 9.5], 0.9).world_mesh(0.0)], VGA, pose)
+    for seed in range(12):
+        depth, _ = parse_sensor("d435+dropout:0.02").apply(clean, VGA, seed)
+        det = detect_obstacles(depth, VGA, pose)
+        objects = np.flatnonzero(~det.surface)
+        assert len(objects) == 1 and not det.truncated[objects[0]], seed
+
+
+def test_a_sphere_reaching_beyond_the_sensors_range_is_cut_there_when_the_range_is_given():
+    """A 0.9 m sphere whose centre is 10.3 m ahead through ``d435`` (range 10 m): only its
+    front cap is measured. With ``range_limit=10`` the view is cut by the limits of the view
+    (``truncated`` and ``at_border``: it starts no track); by default (no range given) it is
+    taken whole, and so is the same sphere well inside the range with the range given."""
+    pose = camera_pose([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+    cut = TrackerConfig(range_limit=10.0)
+    for z, config, expected in ((10.3, cut, True), (10.3, None, False), (7.0, cut, False)):
+        clean = render_depth([_ball([0.4, -0.2, z], 0.9).world_mesh(0.0)], VGA, pose)
+        depth, _ = parse_sensor("d435").apply(clean, VGA, 0)
+        det = detect_obstacles(depth, VGA, pose, config=config)
+        objects = np.flatnonzero(~det.surface)
+        assert len(objects) == 1
+        assert bool(det.truncated[objects[0]]) is expected, (z, config)
+        assert bool(det.at_border[objects[0]]) is expected, (z, config)
+    with pytest.raises(InputError, match="range_limit"):
+        TrackerConfig(range_limit=float("nan"))
+
+
 def _fly_past(meshes_at, sensor, seconds=4.0, config=None):
     """A UAV flying +x at 0.8 m/s, 2 m above the floor; returns the tracker and snapshots."""
     tracker = Tracker(config or TrackerConfig(max_speed=0.5))
@@ -203,6 +238,27 @@ def test_evaluator_scores_moving_obstacles_and_counts_tracks_on_structure_as_fal
     assert (m.objects, m.matches, m.false_tracks, m.false_track_ids) == (1, 1, 1, 1)
     assert (m.missed, m.in_view, m.tracked_in_view_share) == (1, 2, 0.5)
     assert m.position_error_median == pytest.approx(0.1)
+    # both frames are the start of the mover's spell in view (entry_frames 2 by default)
+    assert (m.in_view_on_entry, m.missed_on_entry, m.tracked_after_entry_share) == (2, 1, None)
+
+
+def test_evaluator_counts_the_first_frames_of_each_spell_in_view_apart():
+    """A mover in view on frames 0-4, hidden on 5, in view again on 6-9, with a track on
+    frames 3-4 and 8-9 only: 9 frames in view, 5 missed, 4 of them on the first two frames
+    of a spell (0, 1 and 6, 7); of the other 5 frames in view one (2) is missed."""
+    ev = TrackEvaluator(entry_frames=2)
+    truth = np.zeros((1, 3))
+    for k in range(10):
+        tracked = k in (3, 4, 8, 9)
+        snapshot = _snapshot(
+            0.1 * k, [[0.0, 0.0, 0.0]] if tracked else np.zeros((0, 3)), [True] * tracked
+        )
+        ev.update(snapshot, truth, np.zeros((1, 3)), [1.0], visible=[k != 5])
+    m = ev.metrics()
+    assert (m.in_view, m.missed) == (9, 5)
+    assert (m.in_view_on_entry, m.missed_on_entry) == (4, 4)
+    assert m.tracked_after_entry_share == pytest.approx(1.0 - 1 / 5)
+    assert m.tracked_in_view_share == pytest.approx(4 / 9, abs=1e-4)
 
 
 def test_health_says_when_near_objects_are_never_confirmed():

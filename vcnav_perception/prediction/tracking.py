@@ -52,11 +52,27 @@ Per frame (:meth:`Tracker.update`):
    one of its pixels is on the image border or next to a nearer surface of another
    cluster, or when more than ``unknown_outline_share`` of its outline pixels lie next to
    unknown ones (a blank band across it; not a shadow's sliver beside it): its centre is
-   biased toward its visible part. Cut by the
-   image border (an obstacle entering or leaving the view) it only keeps its track alive;
+   biased toward its visible part. So is a cluster cut by the range limit when
+   ``range_limit`` is given (``min(max_range, range_limit)``): one of its pixels within a
+   depth step (``depth_jump + depth_jump_ratio`` times the limit) of it beside a pixel with
+   nothing in range; the part of the object beyond the limit is not seen. Measured (issue
+   20, ``d435+dropout:0.02``, ``range_limit`` 10): in ``pillars_head_on_v050`` a pillar
+   4 m tall seen from a UAV pitched down came into the 10 m range top first, its centre
+   estimate moved down at 0.5 m/s as more of it came into range, and it was a moving track
+   for 96 frames; with the range cut it is none, and the velocity error p95 of the mover
+   fell from 0.43 to 0.02 m/s (0.45 to 0.02 in ``furnished_front_left_v050``), but a mover
+   coming into range is then tracked only once whole, and the share of its frames in view
+   with a moving track fell from 0.93 to 0.72 (0.90 to 0.57): not the default. Cut by the
+   image border or the range limit (an obstacle entering or leaving the view) it only keeps
+   its track alive;
    cut otherwise (an occluder) it corrects the track's position, with a standard deviation
    of ``truncated_std`` times its extent, but not its velocity. Only whole views start
-   tracks. Measured (``bench_tracking run``): letting partial views correct the velocity as
+   tracks. The nearer surface must be a cluster (``min_cluster_points`` or more): the
+   few blocks that noise splits off a far object's own limb are not an occluder (issue
+   20: through ``d435``, 0.3-0.4 m axial noise per pixel at 9-10 m, they cut a mover's
+   view on about half of the frames after it came into range, and its velocity became
+   known 2-4 frames later; 28 of 61 missed frames on ten clutter flights, dropout 2 %).
+   Measured (``bench_tracking run``): letting partial views correct the velocity as
    whole ones do raised the 95th-percentile velocity error on five single-obstacle crossing
    cases from 0.06-0.10 to 0.14-0.24 m/s, and in ``fig10_crowd_a`` tracks that left the
    view with such velocities drifted 1.4-2.3 m from their obstacles while out of view.
@@ -299,6 +315,11 @@ class TrackerConfig:
     near_range : float
         Object clusters nearer than this are *near* for the tracker's health report
         (:class:`TrackerHealth`), m.
+    range_limit : float
+        The farthest z-depth the depth images hold (the sensor's range, e.g. 10 for the
+        ``d435`` model), m; ``inf`` (the default): no range cut is looked for. A cluster
+        that reaches to within a depth step of ``min(max_range, range_limit)`` beside
+        pixels with nothing in range is cut there (module docstring, step 4).
     """
 
     stride: int = 4
@@ -327,6 +348,7 @@ class TrackerConfig:
     static_displacement: float = 0.3
     unknown_outline_share: float = 0.25
     near_range: float = 6.0
+    range_limit: float = np.inf
 
     def __post_init__(self) -> None:
         if int(self.stride) != self.stride or self.stride < 1:
@@ -354,6 +376,8 @@ class TrackerConfig:
                 raise InputError(f"must be a finite number >= 0, got {value}", field=name)
         if self.min_range >= self.max_range:
             raise InputError(f"must be < max_range ({self.max_range} m)", field="min_range")
+        if not float(self.range_limit) > 0.0:  # inf allowed, NaN not
+            raise InputError(f"must be > 0 m, got {self.range_limit}", field="range_limit")
         if self.max_speed is not None and not (np.isfinite(self.max_speed) and self.max_speed > 0):
             raise InputError(f"must be > 0 m/s or None, got {self.max_speed}", field="max_speed")
 
@@ -376,7 +400,8 @@ class Detections:
     truncated : (D,) bool
         Cut by the image border, a nearer surface or unknown pixels.
     at_border : (D,) bool
-        Cut by the image border (``truncated`` too).
+        Cut by the limits of the view: the image border or the range limit
+        (``truncated`` too).
     surface : (D,) bool
         Larger than ``max_object_radius``: a static surface, not tracked.
     elongation : (D,) float
@@ -506,7 +531,7 @@ def _truncation(
             zh, zt = z[here], z[there]
             with np.errstate(invalid="ignore"):  # NaN on either side: not nearer
                 nearer = zt < zh - cfg.depth_jump - cfg.depth_jump_ratio * zt
-            nearer &= other
+            nearer &= other & (labels[there] >= 0)
             flag[here] |= nearer
             beside_unknown[here] |= unknown[there]
             outline[here] |= other
@@ -816,6 +841,20 @@ def _detect(
         holes > cfg.unknown_outline_share * groups.sum(outline.astype(np.float64))
     )
     at_border = groups.max(border.reshape(-1)[at].astype(np.int8)) > 0
+    if np.isfinite(cfg.range_limit):
+        # cut by the range limit, when it is known: a pixel within a depth step of it beside
+        # one with nothing in range (the rest of the object lies beyond; module docstring, 4)
+        limit = min(cfg.max_range, cfg.range_limit)
+        far = ~valid & ~unknown
+        beside_far = np.zeros_like(valid)
+        for a, b in ((np.s_[:, :-1], np.s_[:, 1:]), (np.s_[:-1, :], np.s_[1:, :])):
+            beside_far[a] |= far[b]
+            beside_far[b] |= far[a]
+        with np.errstate(invalid="ignore"):
+            at_limit = z >= limit - cfg.depth_jump - cfg.depth_jump_ratio * limit
+        range_cut = groups.max((beside_far & at_limit).reshape(-1)[at].astype(np.int8)) > 0
+        truncated |= range_cut
+        at_border |= range_cut
     return Detections(
         time=time,
         centers=centers_cam @ pose[:3, :3].T + pose[:3, 3],
@@ -1598,6 +1637,12 @@ class TrackingMetrics:
         nearer), as the callers pass ``visible``.
     tracked_in_view_share : float or None
         Share of ``in_view`` with a matched track (``None``: no mover was in view).
+    in_view_on_entry, missed_on_entry : int
+        The part of ``in_view`` and ``missed`` on the first ``entry_frames`` frames of each
+        spell in view (:class:`TrackEvaluator`): frames on which no tracker that confirms
+        after ``confirm_hits`` views can report the mover yet.
+    tracked_after_entry_share : float or None
+        ``tracked_in_view_share`` without those frames (``None``: none left).
     velocity_error_median, velocity_error_p95, velocity_error_max : float or None
         ``|v_track - v_true|`` over the matches, m/s.
     position_error_median, position_error_p95 : float or None
@@ -1614,6 +1659,9 @@ class TrackingMetrics:
     missed: int
     in_view: int
     tracked_in_view_share: float | None
+    in_view_on_entry: int
+    missed_on_entry: int
+    tracked_after_entry_share: float | None
     velocity_error_median: float | None
     velocity_error_p95: float | None
     velocity_error_max: float | None
@@ -1631,16 +1679,31 @@ class TrackEvaluator:
     assignment on centre distance, a pair counting when closer than ``match_distance`` plus
     the true radius.
 
+    A mover's *spell* in view is a run of consecutive frames on which it is visible; its
+    first ``entry_frames`` frames are counted apart as well (:class:`TrackingMetrics`
+    ``in_view_on_entry``, ``missed_on_entry``, ``tracked_after_entry_share``): a track is
+    born on a mover's first view and confirmed on its ``confirm_hits``-th, so with the
+    default ``entry_frames = confirm_hits - 1`` (2) those are the frames no tracker of this
+    design can report it on. ``tracked_in_view_share`` counts every frame (issue 20's
+    target is on it); the second share says how much of the rest is the tracker's.
+
     Parameters
     ----------
     match_distance : float
         m.
+    entry_frames : int
+        Frames at the start of each spell in view counted apart (>= 0).
     """
 
-    def __init__(self, match_distance: float = 0.5):
+    def __init__(self, match_distance: float = 0.5, entry_frames: int = 2):
+        if int(entry_frames) != entry_frames or entry_frames < 0:
+            raise InputError(f"must be an integer >= 0, got {entry_frames}", field="entry_frames")
         self.match_distance = float(match_distance)
+        self.entry_frames = int(entry_frames)
         self._frames = self._matches = self._switches = self._false = self._missed = 0
         self._in_view = self._tracked_in_view = 0
+        self._entry_in_view = self._entry_missed = 0
+        self._spell: dict[int, int] = {}  # obstacle index -> frames in view on end
         self._ids: set[int] = set()
         self._false_ids: set[int] = set()
         self._objects: set[int] = set()
@@ -1713,6 +1776,12 @@ class TrackEvaluator:
         self._missed += int(np.count_nonzero(seen & ~matched_truth))
         self._in_view += int(np.count_nonzero(seen))
         self._tracked_in_view += int(np.count_nonzero(seen & matched_truth))
+        spell = np.array([self._spell.get(int(o), 0) for o in objects], dtype=np.intp)
+        spell = np.where(seen, spell + 1, 0)
+        self._spell = {int(o): int(n) for o, n in zip(objects, spell, strict=True)}
+        entry = seen & (spell <= self.entry_frames)
+        self._entry_in_view += int(np.count_nonzero(entry))
+        self._entry_missed += int(np.count_nonzero(entry & ~matched_truth))
 
     @property
     def position_errors(self) -> FloatArray:
@@ -1740,6 +1809,13 @@ class TrackEvaluator:
             in_view=self._in_view,
             tracked_in_view_share=(
                 round(self._tracked_in_view / self._in_view, 4) if self._in_view else None
+            ),
+            in_view_on_entry=self._entry_in_view,
+            missed_on_entry=self._entry_missed,
+            tracked_after_entry_share=(
+                round(1.0 - (self._missed - self._entry_missed) / after, 4)
+                if (after := self._in_view - self._entry_in_view)
+                else None
             ),
             velocity_error_median=stat(self._v_err, np.median),
             velocity_error_p95=stat(self._v_err, lambda a: np.percentile(a, 95)),
