@@ -68,10 +68,10 @@ def test_held_out_clutter_episode_21_is_flown_without_collision(planner):
     [(1, 21, "vcone"), (1, 51, "vcone-modified"),
      *((3, index, planner) for index in (0, 3) for planner in ("vcone", "vcone-modified")),
      (3, 30, "vcone"),
-     # reached at 0.014 m with the bounded memory alone; with the shape term in the
-     # measurement variance (prediction/tracking.py, elongation_std) it is trapped again
+     # reached (0.034 m) with the bounded memory and the shape term; trapped again since a
+     # view is cut only by a nearer cluster (prediction/tracking.py, _truncation)
      pytest.param(3, 30, "vcone-modified", marks=pytest.mark.xfail(
-         strict=True, reason="trapped with the shape term: a known failure (issue 20)"))],
+         strict=True, reason="trapped since the cut-by-cluster rule: known (issue 20)"))],
 )  # fmt: skip
 def test_held_out_episode_is_not_trapped_by_a_remembered_track(seed, index, planner):
     """Held-out episodes (seed 1: the family above; seed 3: the cluttered one) trapped
