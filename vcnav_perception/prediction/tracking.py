@@ -155,8 +155,10 @@ Per frame (:meth:`Tracker.update`):
    L-block and pillar crossers of the crossing family reach without collision with and
    without it (24 of 24 flights), 0-6 % slower, passing 0.03-1.4 m farther; but in
    ``fig13_multi_crowd`` the wider predicted spheres of the third row (oscillating
-   L-block and rock beside a sphere) close its gaps and both planners are trapped, where
-   without the term they reach the goal in 67 s. With
+   L-block and rock beside a sphere) closed its gaps and both planners were trapped
+   (without the term they reached the goal in 67 s), until the memory of a remembered
+   track was bounded to the cones' look-ahead (``perception/predictive.py``): with both,
+   both reach (74.8 s and 70.1 s, 1.0 m from the nearest obstacle). With
    ``max_speed`` (the paper's ``v_obs``, a design bound the planner knows, not a
    measurement) velocity estimates are clipped to it.
    A track's extent is the largest extent of its whole views plus ``extent_margin``.
